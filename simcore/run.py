@@ -25,7 +25,7 @@ from .scene import Scene
 from .sensor import brdf_images, exr_channels, write_exr
 from .surfaces.heightfield import HeightfieldSpec
 from .surfaces.stack import LayerStack
-from .tracer import TERMINAL, ChunkSums, TraceSetup, trace_chunk
+from .tracer import TERMINAL, ChunkSums, TraceSetup, trace_chunk, warm_up
 
 CHUNK_PHOTONS = 1 << 16
 SUM_SLOTS = 8
@@ -114,7 +114,7 @@ def _trace_slot(args):
     total = ChunkSums()
     for c, n in chunks:
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(c,))))
-        total.add(trace_chunk(setup, stack, n, rng))
+        trace_chunk(setup, stack, n, rng, into=total)
         if counter is not None:
             with counter.get_lock():
                 counter.value += n
@@ -124,8 +124,9 @@ def _trace_slot(args):
 def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: int, chunk: int, progress: bool, stack=None):
     """Trace ``photons`` photons and return their :class:`ChunkSums`.
 
-    Workers rebuild the stack from the heightfield ``specs`` (cached on disk); pass
-    ``specs=None`` and a ``stack`` to trace arbitrary meshes (the stack is sent to them).
+    The stack (built from the heightfield ``specs`` unless given) gets its Embree scene and
+    the compiled kernels are loaded once here (:func:`~simcore.tracer.warm_up`, timed as
+    ``setup_s``); forked workers inherit both (copy-on-write) instead of rebuilding them.
     """
     sizes = chunk_sizes(photons, chunk)
     slots = {s: [] for s in range(SUM_SLOTS)}
@@ -133,10 +134,14 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
         slots[c % SUM_SLOTS].append((c, n))
     tasks = [(s, ch, seed) for s, ch in slots.items() if ch]
     workers = max(1, min(workers, len(tasks)))
+    stack = stack if stack is not None else LayerStack(specs)
+    t_setup = time.perf_counter()
+    warm_up(setup, stack)
+    setup_s = time.perf_counter() - t_setup
     bar = _progress_bar(photons, progress)
     results = {}
     if workers == 1:
-        _WORKER.update(stack=stack or LayerStack(specs), setup=setup, counter=None)
+        _WORKER.update(stack=stack, setup=setup, counter=None)
         for task in tasks:
             slot, total = _trace_slot(task)
             results[slot] = total
@@ -145,8 +150,7 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     else:
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
         counter = ctx.Value("q", 0)
-        custom = stack if specs is None else None  # meshes not built from heightfield specs
-        with ctx.Pool(workers, initializer=_worker_init, initargs=(specs, setup, counter, custom)) as pool:
+        with ctx.Pool(workers, initializer=_worker_init, initargs=(specs, setup, counter, stack)) as pool:
             pending = pool.map_async(_trace_slot, tasks)
             done = 0
             while not pending.ready():
@@ -165,6 +169,7 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     sums = ChunkSums()
     for s in sorted(results):
         sums.add(results[s])
+    sums.setup_s = setup_s
     return sums
 
 
@@ -264,6 +269,8 @@ def run_scene(scene: Scene, opts: RunOptions, out_dir=None, plan: Plan | None = 
             "total_s": None,
             "mesh_s": stack.mesh_s,
             "trace_s": trace_s,
+            "setup_s": sums.setup_s,
+            "photon_trace_s": sums.trace_s,
             "cast_s": sums.cast_s,
             "casts": sums.casts,
             "workers": workers,

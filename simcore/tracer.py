@@ -45,7 +45,7 @@ from .optics.mueller import (
     mueller_refract_scalar,
     mueller_reflect_scalar,
     plane_of_incidence_axis_scalar,
-    rotate_stokes_frame,
+    rotate_stokes_scalar,
 )
 
 P_MIN = 0.02
@@ -90,7 +90,8 @@ class ChunkSums:
     energy: dict = field(default_factory=dict)
     casts: int = 0
     cast_s: float = 0.0
-    trace_s: float = 0.0
+    trace_s: float = 0.0  # summed over chunks (per process: CPU-seconds of tracing)
+    setup_s: float = 0.0  # Embree build and kernel loading before the chunks
     side_mismatch: int = 0
     max_interactions_seen: int = 0
     wraps: int = 0
@@ -176,9 +177,9 @@ EVENT_OK, EVENT_SIDE_MISMATCH, EVENT_LEAK = 0, 1, 2
 
 
 @njit(cache=True)
-def scatter_events(d, ex, medium, nint, iface, prim, bary, geometry, media, opaque, dispersive, u, s3_sign, p_min,
-                   eps, pol, has_pol, nonpol, has_nonpol, new_d, new_pos, status):
-    """The hot path: one facet event for each photon that hit (arrays updated in place).
+def scatter_events(active, pos, d, ex, medium, nint, iface, prim, bary, geometry, media, opaque, dispersive, u, s3_sign,
+                   p_min, eps, pol, has_pol, nonpol, has_nonpol, new_d, new_pos, status, max_weight):
+    """The hot path: one facet event for each ``active`` photon (arrays updated in place).
 
     Per photon: the hit point from Embree's barycentrics ``bary`` on triangle ``prim`` of
     interface ``iface`` (exactly on the triangle, in float64; ``geometry`` = the stack's
@@ -194,8 +195,10 @@ def scatter_events(d, ex, medium, nint, iface, prim, bary, geometry, media, opaq
     to the outgoing side.  An index-matched passage does not count as an interaction.
     ``status``: EVENT_OK, EVENT_SIDE_MISMATCH (the photon's medium disagreed with the side
     it hit: float32 round-off, corrected), EVENT_LEAK (it met an opaque interface from
-    inside: dropped by the caller).  Uses the optics modules' scalar functions: the same
-    physics as their array functions.
+    inside: dropped by the caller).  ``max_weight``: the largest weight (``s0`` or scalar, over
+    channels) after the event, for Russian roulette.  Inactive photons (wrapped across the
+    patch edge, no event) keep ``pos`` and ``d`` and get ``max_weight = inf``.  Uses the
+    optics modules' scalar functions: the same physics as their array functions.
     """
     vertices, faces, face_normals, face_offsets, vertex_offsets = geometry
     n, k_channels = d.shape[0], media.shape[1]
@@ -206,6 +209,11 @@ def scatter_events(d, ex, medium, nint, iface, prim, bary, geometry, media, opaq
     normal = np.empty(3)
     s_axis = np.empty(3)
     for i in range(n):
+        if not active[i]:
+            for q in range(3):
+                new_d[i, q], new_pos[i, q] = d[i, q], pos[i, q]
+            status[i], max_weight[i] = EVENT_OK, np.inf
+            continue
         j = iface[i]
         f = face_offsets[j] + prim[i]
         v0 = vertex_offsets[j]
@@ -219,7 +227,7 @@ def scatter_events(d, ex, medium, nint, iface, prim, bary, geometry, media, opaq
         here = j if from_above else j + 1  # the medium the photon is in, by the side it hit
         status[i] = EVENT_OK if here == medium[i] else EVENT_SIDE_MISMATCH
         if opaque[j] and not from_above:
-            status[i] = EVENT_LEAK
+            status[i], max_weight[i] = EVENT_LEAK, np.inf
             continue
         sign = 1.0 if from_above else -1.0
         for q in range(3):
@@ -247,6 +255,7 @@ def scatter_events(d, ex, medium, nint, iface, prim, bary, geometry, media, opaq
 
         plane_of_incidence_axis_scalar(d[i], normal, ex[i], s_axis)
         c2, s2 = frame_rotation_scalar(ex[i], s_axis, d[i])
+        w_max = 0.0
         for k in range(k_channels):
             a, b, c, s = coef[k, 0], coef[k, 1], coef[k, 2], coef[k, 3]
             if not reflect_here:
@@ -254,8 +263,11 @@ def scatter_events(d, ex, medium, nint, iface, prim, bary, geometry, media, opaq
             a, b, c, s = a * weight, b * weight, c * weight, s * weight
             if has_pol:
                 apply_event_scalar(pol[i, k], c2, s2, a, b, c, s, pol[i, k])
+                w_max = max(w_max, pol[i, k, 0, 0])
             if has_nonpol:  # A = F_s + F_p = 2R (reflection) or T_s + T_p = 2(1 - R)
                 nonpol[i, k] *= 0.5 * a
+                w_max = max(w_max, nonpol[i, k])
+        max_weight[i] = w_max
         ex[i, 0], ex[i, 1], ex[i, 2] = s_axis[0], s_axis[1], s_axis[2]
         if reflect_here:
             reflect_scalar(d[i], normal, new_d[i])
@@ -282,55 +294,53 @@ def _classify_misses(ph: Photons, miss, stack, n_if, opaque, periodic):
     On a periodic patch a ray that reaches the patch edge first is wrapped to the opposite
     edge (counted in ``wraps``; ``MAX_WRAPS`` per photon, then lost); on a non-periodic patch
     it is lost sideways, since the finite patch cannot tell what it would have met.
+    Returns boolean masks over all photons (only the ``miss`` ones are examined).
     """
+    idx = np.nonzero(miss)[0]
     half = 0.5 * stack.size
-    pos, d = ph.pos, ph.d
+    pos, d, medium = ph.pos[idx], ph.d[idx], ph.medium[idx]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_edge = np.full(len(ph), np.inf)
-        for axis in (0, 1):
-            ta = np.where(d[:, axis] > 0, (half - pos[:, axis]) / d[:, axis],
-                          np.where(d[:, axis] < 0, (-half - pos[:, axis]) / d[:, axis], np.inf))
-            t_edge = np.minimum(t_edge, np.maximum(ta, 0.0))
-        can_up = (ph.medium == 0) & (d[:, 2] > 0)
-        can_down = (ph.medium == n_if) & (d[:, 2] < 0) & ~opaque[-1]
+        t_edge = np.minimum(_time_to_edge(pos[:, 0], d[:, 0], half), _time_to_edge(pos[:, 1], d[:, 1], half))
+        can_up = (medium == 0) & (d[:, 2] > 0)
+        can_down = (medium == n_if) & (d[:, 2] < 0) & ~opaque[-1]
         t_up = np.maximum((stack.interfaces[0].z_max - pos[:, 2]) / d[:, 2], 0.0)
         t_down = np.maximum((stack.interfaces[-1].z_min - pos[:, 2]) / d[:, 2], 0.0)
     t_exit = np.where(can_up, t_up, np.where(can_down, t_down, np.inf))
-    leaves = miss & (t_exit <= t_edge)
-    up, down = leaves & can_up, leaves & can_down
-    wrap = miss & ~leaves & periodic & (ph.wraps < MAX_WRAPS) & np.isfinite(t_edge)
-    lost = miss & ~leaves & ~wrap
-    return up, down, wrap, lost
+    leaves = t_exit <= t_edge
+    wrap = ~leaves & periodic & (ph.wraps[idx] < MAX_WRAPS) & np.isfinite(t_edge)
+    masks = []
+    for sel in (leaves & can_up, leaves & can_down, wrap, ~leaves & ~wrap):
+        m = np.zeros(len(ph), bool)
+        m[idx[sel]] = True
+        masks.append(m)
+    return tuple(masks)
 
 
-def _wrap_into_patch(ph: Photons, half):
-    """Move photons to where their ray crosses the patch edge, then to the opposite edge."""
-    d = ph.d
+def _time_to_edge(x, d, half):
+    """Ray parameter (>= 0) at which ``x + t d`` reaches the patch edge ``+-half`` (inf if ``d = 0``)."""
+    return np.maximum(np.where(d > 0, (half - x) / d, np.where(d < 0, (-half - x) / d, np.inf)), 0.0)
+
+
+def _wrap_into_patch(ph: Photons, idx, half):
+    """Move photons ``idx`` to where their ray crosses the patch edge, then to the opposite edge."""
+    pos, d = ph.pos[idx], ph.d[idx]
     with np.errstate(divide="ignore", invalid="ignore"):
-        ts = [np.where(d[:, a] > 0, (half - ph.pos[:, a]) / d[:, a],
-                       np.where(d[:, a] < 0, (-half - ph.pos[:, a]) / d[:, a], np.inf)) for a in (0, 1)]
-    t = np.maximum(np.minimum(ts[0], ts[1]), 0.0)
-    ph.pos = ph.pos + t[:, None] * d
+        ts = [_time_to_edge(pos[:, a], d[:, a], half) for a in (0, 1)]
+    t = np.minimum(ts[0], ts[1])
+    pos += t[:, None] * d
     for a in (0, 1):
         crossed = ts[a] <= t + 1e-12 * (1.0 + t)
-        ph.pos[crossed, a] -= np.sign(d[crossed, a]) * 2.0 * half
-    ph.wraps = ph.wraps + 1
+        pos[crossed, a] -= np.sign(d[crossed, a]) * 2.0 * half
+    ph.pos[idx] = pos
+    ph.wraps[idx] += 1
 
 
-def _max_weight(ph: Photons):
-    w = np.zeros(len(ph))
+def _scale(ph: Photons, idx, factor):
+    """Multiply the weights of photons ``idx`` by ``factor`` (Russian-roulette survivors)."""
     if ph.pol is not None:
-        w = np.maximum(w, ph.pol[:, :, 0, 0].max(axis=1))
+        ph.pol[idx] *= factor[:, None, None, None]
     if ph.nonpol is not None:
-        w = np.maximum(w, ph.nonpol.max(axis=1))
-    return w
-
-
-def _scale(ph: Photons, factor):
-    if ph.pol is not None:
-        ph.pol *= factor[:, None, None, None]
-    if ph.nonpol is not None:
-        ph.nonpol *= factor[:, None]
+        ph.nonpol[idx] *= factor[:, None]
 
 
 class _Exits:
@@ -344,8 +354,19 @@ class _Exits:
             self.records[side].append(ph.take(sel))
 
 
-def trace_chunk(setup: TraceSetup, stack, n: int, rng) -> ChunkSums:
-    """Trace ``n`` photons; return their sums (sensors, energy, counters, timings)."""
+def warm_up(setup: TraceSetup, stack):
+    """Build the Embree scene and load the compiled kernels (a few photons, results discarded).
+
+    Called once before tracing, so that per-photon timings exclude set-up and forked workers
+    inherit the built scene instead of rebuilding it.
+    """
+    stack.packed_geometry
+    trace_chunk(setup, stack, 64, np.random.default_rng(0))
+
+
+def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = None) -> ChunkSums:
+    """Trace ``n`` photons; add their sums (sensors, energy, counters, timings) to ``into``
+    (a new :class:`ChunkSums` when None) and return it."""
     t_start = time.perf_counter()
     scene = stack.medium_scenes[0][0]
     geometry = stack.packed_geometry
@@ -353,8 +374,9 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng) -> ChunkSums:
     half_size = 0.5 * stack.size
     periodic = stack.periodic
     eps = 1e-6 * (half_size + stack.interfaces[0].z_max - stack.interfaces[-1].z_min + 1.0)
-    out = ChunkSums()
-    out.counters["launched"] = n
+    out = into if into is not None else ChunkSums()
+    counters = {key: 0 for key in COUNTERS}
+    counters["launched"] = n
     exits = _Exits()
     ph = _launch(setup, stack, n, rng)
     k = setup.n_channels
@@ -375,84 +397,76 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng) -> ChunkSums:
         bary = np.column_stack([res["u"], res["v"]]).astype(np.float64)
         hit = prim >= 0
 
-        # ---- photons that met nothing leave the stack, or cross the patch edge
-        wrapped = None
-        miss = ~hit
-        if miss.any():
-            up, down, wrap, lost = _classify_misses(ph, miss, stack, n_if, opaque, periodic)
-            first = miss & (ph.passes == 0) & ~wrap
-            out.counters["missed"] += int(first.sum())
+        # ---- photons that met nothing leave the stack, or cross the patch edge (and go on)
+        if not hit.all():
+            up, down, wrap, lost = _classify_misses(ph, ~hit, stack, n_if, opaque, periodic)
+            first = ~hit & (ph.passes == 0) & ~wrap
+            counters["missed"] += int(first.sum())
             lost &= ~first
-            out.counters["lost_sideways"] += int(lost.sum())
-            out.counters["sensor_up"] += int(up.sum())
-            out.counters["sensor_down" if setup.lower_sensor else "discarded_down"] += int(down.sum())
+            counters["lost_sideways"] += int(lost.sum())
+            counters["sensor_up"] += int(up.sum())
+            counters["sensor_down" if setup.lower_sensor else "discarded_down"] += int(down.sum())
             exits.add("up", ph, up)
             exits.add("down", ph, down)
             if wrap.any():
-                wrapped = ph.take(np.nonzero(wrap)[0])
-                _wrap_into_patch(wrapped, half_size)
+                wrapped = np.nonzero(wrap)[0]
+                _wrap_into_patch(ph, wrapped, half_size)
                 out.wraps += len(wrapped)
-            keep = np.nonzero(hit)[0]
-            ph, prim, iface, bary = ph.take(keep), prim[keep], iface[keep], bary[keep]
-        if not len(ph):
-            if wrapped is None:
+            keep = np.nonzero(hit | wrap)[0]
+            ph, prim, iface, bary, hit = ph.take(keep), prim[keep], iface[keep], bary[keep], hit[keep]
+            if not len(ph):
                 break
-            ph = wrapped
-            continue
 
-        # ---- one scattering event per photon (compiled kernel; see scatter_events)
-        n_hit = len(ph)
-        status = np.empty(n_hit, np.int8)
-        new_d = np.empty((n_hit, 3))
-        new_pos = np.empty((n_hit, 3))
+        # ---- one scattering event per photon that hit (compiled kernel; see scatter_events)
+        n_live = len(ph)
+        status = np.empty(n_live, np.int8)
+        new_d = np.empty((n_live, 3))
+        new_pos = np.empty((n_live, 3))
+        max_weight = np.empty(n_live)
         pol = ph.pol if ph.pol is not None else _NO_STATE
         nonpol = ph.nonpol if ph.nonpol is not None else _NO_WEIGHT
-        scatter_events(ph.d, ph.ex, ph.medium, ph.nint, iface, prim, bary, geometry, media, opaque, dispersive,
-                       rng.random(n_hit), mueller_module.STOKES_S3_SIGN, P_MIN, eps,
-                       pol, ph.pol is not None, nonpol, ph.nonpol is not None, new_d, new_pos, status)
+        scatter_events(hit, ph.pos, ph.d, ph.ex, ph.medium, ph.nint, iface, prim, bary, geometry, media, opaque,
+                       dispersive, rng.random(n_live), mueller_module.STOKES_S3_SIGN, P_MIN, eps,
+                       pol, ph.pol is not None, nonpol, ph.nonpol is not None, new_d, new_pos, status, max_weight)
         ph.d, ph.pos = new_d, new_pos
-        ph.passes = ph.passes + 1
+        ph.passes += hit
         out.side_mismatch += int(np.count_nonzero(status == EVENT_SIDE_MISMATCH))
-        leak = status == EVENT_LEAK
-        if leak.any():
-            out.counters["leaked"] += int(leak.sum())
-            ph = ph.take(np.nonzero(~leak)[0])
-            if not len(ph):
-                if wrapped is None:
-                    break
-                ph = wrapped
-                continue
+        alive = status != EVENT_LEAK
+        counters["leaked"] += int(n_live - alive.sum())
 
         # ---- Russian roulette and the bounce cap
-        w = _max_weight(ph)
-        low = w < ROULETTE_WEIGHT
-        alive = np.ones(len(ph), bool)
-        if low.any():
-            q = np.maximum(w[low] / ROULETTE_WEIGHT, ROULETTE_MIN_SURVIVAL)
-            survive = rng.random(int(low.sum())) < q
-            factor = np.ones(len(ph))
-            idx = np.nonzero(low)[0]
-            factor[idx[survive]] = 1.0 / q[survive]
-            alive[idx[~survive]] = False
-            out.counters["absorbed"] += int((~survive).sum())
-            _scale(ph, factor)
+        low = np.nonzero(max_weight < ROULETTE_WEIGHT)[0]
+        if len(low):
+            q = np.maximum(max_weight[low] / ROULETTE_WEIGHT, ROULETTE_MIN_SURVIVAL)
+            survive = rng.random(len(low)) < q
+            alive[low[~survive]] = False
+            counters["absorbed"] += int((~survive).sum())
+            _scale(ph, low[survive], 1.0 / q[survive])
         capped = alive & (ph.passes >= setup.max_interactions)
-        out.counters["bounce_capped"] += int(capped.sum())
+        counters["bounce_capped"] += int(capped.sum())
         alive &= ~capped
         out.max_interactions_seen = max(out.max_interactions_seen, int(ph.passes.max()))
         if not alive.all():
             ph = ph.take(np.nonzero(alive)[0])
-        if wrapped is not None:
-            ph = _concat([ph, wrapped])
 
-    out.counters["hit"] = n - out.counters["missed"]
+    counters["hit"] = n - counters["missed"]
+    for key in COUNTERS:
+        out.counters[key] += counters[key]
     _bin_exits(setup, exits, out, k)
-    out.trace_s = time.perf_counter() - t_start
+    out.trace_s += time.perf_counter() - t_start
     return out
 
 
+def _accumulate(store: dict, key, values):
+    """``store[key] += values`` (created on first use)."""
+    if key in store:
+        store[key] += values
+    else:
+        store[key] = np.array(values, dtype=np.float64)
+
+
 def _bin_exits(setup: TraceSetup, exits: _Exits, out: ChunkSums, k: int):
-    """Bin exit events into the hemisphere images (xy frame) and the energy split."""
+    """Add exit events to the hemisphere images (xy frame) and the energy split of ``out``."""
     r = setup.sensor_resolution
     sides = ["up"] + (["down"] if setup.lower_sensor else [])
     for side in ("up", "down"):
@@ -468,39 +482,48 @@ def _bin_exits(setup: TraceSetup, exits: _Exits, out: ChunkSums, k: int):
                 vals = ph.pol[:, :, 0, 0] if mode == "pol" else ph.nonpol
                 for o in (0, 1):
                     e[o] = vals[order == o].sum(axis=0)
-            out.energy[(side, mode)] = e
+            _accumulate(out.energy, (side, mode), e)
         if side == "up" and setup.exit_detectors and setup.pol_columns:
             w, ex = (None, None) if ph is None else (_rotate_z(ph.d, ph.ca, -ph.sa), _rotate_z(ph.ex, ph.ca, -ph.sa))
             for det in setup.exit_detectors:
-                out.pol.update(det.bin(w, ex, None if ph is None else ph.pol, order))
+                for key, val in det.bin(w, ex, None if ph is None else ph.pol, order).items():
+                    _accumulate(out.pol, key, val)
         if side not in sides:
             continue
-        shape_pol = (2, r, r, k, 4, setup.pol_columns)
+        if setup.pol_columns and side not in out.pol:
+            out.pol[side] = np.zeros((2, r, r, k, 4, setup.pol_columns))
+        if setup.nonpol and side not in out.nonpol:
+            out.nonpol[side] = np.zeros((2, r, r, k))
         if ph is None:
-            if setup.pol_columns:
-                out.pol[side] = np.zeros(shape_pol)
-            if setup.nonpol:
-                out.nonpol[side] = np.zeros((2, r, r, k))
             continue
         # undo the random azimuth: express direction and frame in the canonical orientation
         w = _rotate_z(ph.d, ph.ca, -ph.sa)
         ex = _rotate_z(ph.ex, ph.ca, -ph.sa)
-        pix = sensor_pixel(w, r)
-        flat = order * (r * r) + pix
+        flat = order * (r * r) + sensor_pixel(w, r)
         if setup.pol_columns:
-            target = xy_axis(w)
-            c2, s2 = frame_rotation(ex, target, w)
-            pol = rotate_stokes_frame(ph.pol, c2[:, None], s2[:, None])
-            out.pol[side] = _bincount(flat, pol.reshape(len(w), -1), 2 * r * r).reshape(shape_pol)
+            c2, s2 = frame_rotation(ex, xy_axis(w), w)
+            bin_polarised(flat, ph.pol, c2, s2, out.pol[side].reshape((2 * r * r, k, 4, setup.pol_columns)))
         if setup.nonpol:
-            out.nonpol[side] = _bincount(flat, ph.nonpol, 2 * r * r).reshape((2, r, r, k))
+            bin_rows(flat, ph.nonpol, out.nonpol[side].reshape((2 * r * r, k)))
 
 
-def _bincount(flat_index, values, n_bins):
-    """Sum rows of ``values`` (n, C) into ``n_bins`` bins: one bincount over all channels."""
-    c = values.shape[1]
-    idx = (flat_index[:, None] * c + np.arange(c)[None, :]).ravel()
-    return np.bincount(idx, weights=values.ravel(), minlength=n_bins * c).reshape(n_bins, c)
+@njit(cache=True)
+def bin_polarised(flat_index, pol, c2, s2, out):
+    """``out[flat_index[i]] += R(c2[i], s2[i]) pol[i]`` per channel: states ``(n, K, 4, m)``
+    re-expressed in the sensor's frame and summed into pixels ``out (bins, K, 4, m)``."""
+    tmp = np.empty(pol.shape[2:])
+    for i in range(pol.shape[0]):
+        row = flat_index[i]
+        for k in range(pol.shape[1]):
+            rotate_stokes_scalar(pol[i, k], c2[i], s2[i], tmp)
+            out[row, k] += tmp
+
+
+@njit(cache=True)
+def bin_rows(flat_index, values, out):
+    """``out[flat_index[i]] += values[i]`` (rows summed in photon order)."""
+    for i in range(values.shape[0]):
+        out[flat_index[i]] += values[i]
 
 
 def _concat(recs):

@@ -106,15 +106,23 @@ def fresnel_mueller_matrix(coeffs):
 
 
 @njit(cache=True)
+def rotate_stokes_scalar(x, c2, s2, out):
+    """``out = R(c2, s2) @ x`` for ``x``: (4, m) (see :func:`rotate_stokes_frame`); ``out`` may be ``x``."""
+    for j in range(x.shape[1]):
+        x1 = c2 * x[1, j] + s2 * x[2, j]
+        x2 = c2 * x[2, j] - s2 * x[1, j]
+        out[0, j], out[1, j], out[2, j], out[3, j] = x[0, j], x1, x2, x[3, j]
+
+
+@njit(cache=True)
 def apply_event_scalar(x, c2, s2, a, b, c, s, out):
     """``out = 1/2 [[a,b,0,0],[b,a,0,0],[0,0,c,-s],[0,0,s,c]] @ R(c2, s2) @ x`` for ``x``: (4, m).
 
     ``R`` is the frame rotation of :func:`rotate_stokes_frame`; ``out`` may be ``x``.
     """
+    rotate_stokes_scalar(x, c2, s2, out)
     for j in range(x.shape[1]):
-        x0, x3 = x[0, j], x[3, j]
-        x1 = c2 * x[1, j] + s2 * x[2, j]
-        x2 = c2 * x[2, j] - s2 * x[1, j]
+        x0, x1, x2, x3 = out[0, j], out[1, j], out[2, j], out[3, j]
         out[0, j] = 0.5 * (a * x0 + b * x1)
         out[1, j] = 0.5 * (b * x0 + a * x1)
         out[2, j] = 0.5 * (c * x2 - s * x3)
@@ -190,17 +198,23 @@ def frame_rotation(e_x_old, e_x_new, k):
 def rotate_stokes_frame(state, cos_2phi, sin_2phi):
     """Re-express Stokes vectors / Mueller rows in a frame rotated by ``phi`` about ``k``.
 
-    ``s1' = cos2phi s1 + sin2phi s2``, ``s2' = -sin2phi s1 + cos2phi s2``; ``s0, s3`` unchanged.
-    ``state``: ``(..., 4, m)``; the angle arrays have shape ``(...)`` without the last two axes
-    of ``state`` (extra leading axes such as wavelength broadcast).
+    ``s1' = cos2phi s1 + sin2phi s2``, ``s2' = -sin2phi s1 + cos2phi s2``; ``s0, s3`` unchanged
+    (Collett eq. 5.6).  ``state``: ``(..., 4, m)``; the angle arrays have shape ``(...)``
+    without the last two axes of ``state`` (extra leading axes such as wavelength broadcast).
     """
-    c = np.asarray(cos_2phi)[..., None]
-    s = np.asarray(sin_2phi)[..., None]
-    out = state.copy()
-    x1, x2 = state[..., 1, :], state[..., 2, :]
-    out[..., 1, :] = c * x1 + s * x2
-    out[..., 2, :] = -s * x1 + c * x2
-    return out
+    state = np.asarray(state, dtype=np.float64)
+    lead = np.broadcast_shapes(state.shape[:-2], np.shape(cos_2phi), np.shape(sin_2phi))
+    x = np.ascontiguousarray(np.broadcast_to(state, lead + state.shape[-2:])).reshape((-1,) + state.shape[-2:])
+    c2, s2 = (np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=np.float64), lead)).ravel() for v in (cos_2phi, sin_2phi))
+    out = np.empty_like(x)
+    _rotate_stokes_loop(x, c2, s2, out)
+    return out.reshape(lead + state.shape[-2:])
+
+
+@njit(cache=True)
+def _rotate_stokes_loop(x, c2, s2, out):
+    for i in range(x.shape[0]):
+        rotate_stokes_scalar(x[i], c2[i], s2[i], out[i])
 
 
 @njit(cache=True)
