@@ -37,4 +37,5 @@ rule all:
         ellipsometry_outputs(),
         rules.accuracy_report.output,
         rules.planner_decisions.output,
+        rules.skip_savings.output,
     default_target: True

@@ -96,7 +96,7 @@ def merge_summaries(summaries, chunk_dirs=None) -> dict:
     merged["counters"] = {k: int(sum(s["counters"].get(k, 0) for s in summaries)) for k in first["counters"]}
     merged["energy"] = _weighted_energy([s["energy"] for s in summaries], n_hit)
     timing = {}
-    for key in ("total_s", "mesh_s", "trace_s", "cast_s", "casts"):
+    for key in ("total_s", "mesh_s", "trace_s", "setup_s", "photon_trace_s", "cast_s", "casts"):
         timing[key] = sum((s.get("timing", {}).get(key) or 0) for s in summaries)
     timing["workers"] = first.get("timing", {}).get("workers")
     timing["note"] = "sums over chunks (CPU-seconds of the chunk runs)"

@@ -14,15 +14,15 @@ ACCURACY_CASES = {"sim01": 60.0, "sim06": 60.0, "sim07": 60.0}
 _ACCURACY_PROFILES = {
     "smoke": {"reference_photons": 20000, "photons": [2000, 5000, 10000], "equal_time_photons": 8000,
               "mesh_resolutions": [64, 128], "mesh_photons": 5000, "wavelength_photons": 4000,
-              "mode_photons": 4000, "sensor": 32, "grid": 8, "pilot": False, "pilot_photons": 0},
+              "mode_photons": 4000, "sensor": 32, "grid": 8, "pilot": False, "pilot_photons": 0, "skip_photons": 2000},
     "default": {"reference_photons": 1000000, "photons": [10000, 30000, 100000, 300000],
                 "equal_time_photons": 200000, "mesh_resolutions": [128, 256, 512, 1024], "mesh_photons": 200000,
                 "wavelength_photons": 200000, "mode_photons": 100000, "sensor": 128, "grid": 32,
-                "pilot": True, "pilot_photons": 100000},
+                "pilot": True, "pilot_photons": 100000, "skip_photons": 50000},
     "paper": {"reference_photons": 20000000, "photons": [10000, 100000, 1000000, 3000000, 10000000],
               "equal_time_photons": 2000000, "mesh_resolutions": [128, 256, 512, 1024, 2048],
               "mesh_photons": 2000000, "wavelength_photons": 1000000, "mode_photons": 1000000, "sensor": 256,
-              "grid": 64, "pilot": True, "pilot_photons": 1000000},
+              "grid": 64, "pilot": True, "pilot_photons": 1000000, "skip_photons": 200000},
 }
 ACC = wfcommon.deep_merge(_ACCURACY_PROFILES.get(config["profile"], _ACCURACY_PROFILES["default"]),
                           dict(config.get("accuracy") or {}))
@@ -98,8 +98,50 @@ rule planner_decisions:
         "../scripts/planner_decisions.py"
 
 
+rule skip_cost:
+    """Tracing time of one campaign scene with and without the planner's exact skips."""
+    input:
+        scene=f"{OUT}/scenes/campaign/{{scene}}.yaml",
+    output:
+        f"{OUT}/accuracy/skips/{{scene}}.json",
+    params:
+        theta_deg=60.0,
+        photons=ACC["skip_photons"],
+    threads: 1
+    resources:
+        mem_mb=6000,
+        runtime=30,
+    conda:
+        "../envs/simcore.yaml"
+    log:
+        f"{OUT}/logs/skip_cost/{{scene}}.log",
+    script:
+        "../scripts/skip_cost.py"
+
+
+rule skip_savings:
+    """The time the exact skips save across the campaign (measured speed-ups x campaign times)."""
+    input:
+        costs=expand(f"{OUT}/accuracy/skips/{{scene}}.json", scene=CAMPAIGN),
+        merged=[path for sim in CAMPAIGN for path in campaign_merged(sim)],
+    output:
+        csv=report(f"{OUT}/accuracy/skip_savings.csv", caption="../report/skip_savings.rst",
+                   category="4. Accuracy and cost", subcategory="planner"),
+        md=f"{OUT}/accuracy/skip_savings.md",
+    params:
+        theta_deg=60.0,
+        photons=ACC["skip_photons"],
+    conda:
+        "../envs/simcore.yaml"
+    log:
+        f"{OUT}/logs/skip_savings.log",
+    script:
+        "../scripts/skip_savings.py"
+
+
 rule accuracy:
-    """Target: the accuracy-time study and the planner's decisions."""
+    """Target: the accuracy-time study, the planner's decisions and what the exact skips save."""
     input:
         rules.accuracy_report.output,
         rules.planner_decisions.output,
+        rules.skip_savings.output,
