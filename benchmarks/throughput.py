@@ -6,7 +6,14 @@ photons/s, casts/s, the raw embreex cast rate on the same meshes with rays of th
 (incoherent rays leaving the surface), the fraction of trace time inside Embree, mesh build
 time, and the ratios of the issue's targets.  Times are medians over --repeat runs.
 
-    python benchmarks/throughput.py [--resolution 768] [--photons 200000] [--repeat 3]
+    python benchmarks/throughput.py [--resolution 768] [--photons 200000] [--repeat 3] [--mitsuba]
+
+Trace times are photon-tracing times of one worker (``timing.photon_trace_s``: the Embree build
+and kernel loading, once per run, are printed separately); the worker scaling compares whole
+runs (``--scaling-photons``).
+
+``--mitsuba`` adds the comparison with a Mitsuba 3 tracer of the same job (sim01 at 65 deg, same
+meshes; see benchmarks/mitsuba_tracer.py); it prints "skipped: ..." when Mitsuba cannot run.
 """
 
 from __future__ import annotations
@@ -56,34 +63,51 @@ def raw_cast_rate(stack: LayerStack, n_rays: int, rng) -> float:
     return n_rays / (time.perf_counter() - t)
 
 
-def bench_scene(name, theta, resolution, photons, repeat, rng):
+def bench_scene(name, theta, resolution, photons, repeat, rng, scaling_photons):
     scene = load_scene(os.path.join(SCENES, f"{name}.yaml"))
     scene = replace(scene, mesh=replace(scene.mesh, resolution=(resolution,) * len(scene.layers)))
     stack = LayerStack(heightfield_specs(scene))
     raw = raw_cast_rate(stack, 400000, rng)
+    wl = scene.wavelengths_nm
+    # a 1-wavelength non-polarised run at the first listed wavelength and at the one whose
+    # paths are longest (highest bottom reflectance): the paired run keeps a path alive while
+    # any of its channels carries weight, so the latter traces the same paths
+    n_bottom = scene.layers[-1].material.index(np.asarray(wl, float))
+    n_above = scene.layers[-2].material.index(np.asarray(wl, float)) if len(scene.layers) > 1 else 1.0
+    longest = wl[int(np.argmax(np.abs((n_bottom - n_above) / (n_bottom + n_above)) ** 2))]
     rows = {}
     variants = {
-        "paired_stokes": dict(),
-        "mueller": dict(mueller=True),
-        "nonpol_1wl": dict(polarisation="unpolarised"),
+        "paired_stokes": (scene, dict()),
+        "mueller": (scene, dict(mueller=True)),
+        "nonpol_1wl_first": (replace(scene, wavelengths_nm=(wl[0],)), dict(polarisation="unpolarised")),
+        "nonpol_1wl_longest": (replace(scene, wavelengths_nm=(longest,)), dict(polarisation="unpolarised")),
     }
-    for label, kw in variants.items():
-        sc = scene if label != "nonpol_1wl" else replace(scene, wavelengths_nm=scene.wavelengths_nm[:1])
+    for label, (sc, kw) in variants.items():
         opts = RunOptions(theta_deg=theta, photons=photons, seed=1, workers=1, **kw)
         t, s = median_time(lambda: run_scene(sc, opts), repeat)
         tm = s["timing"]
-        rows[label] = dict(wall=t, trace=tm["trace_s"], cast=tm["cast_s"], casts=tm["casts"], mesh=tm["mesh_s"])
-    t2, _ = median_time(lambda: run_scene(scene, RunOptions(theta_deg=theta, photons=photons, seed=1, workers=2)), repeat)
+        rows[label] = dict(wall=t, trace=tm["photon_trace_s"], setup=tm["setup_s"], cast=tm["cast_s"], casts=tm["casts"],
+                           mesh=tm["mesh_s"])
+    scaling = {}
+    for workers in (1, 2):
+        opts = RunOptions(theta_deg=theta, photons=scaling_photons, seed=1, workers=workers)
+        scaling[workers] = median_time(lambda: run_scene(scene, opts), repeat)
+    same = all(np.array_equal(scaling[1][1]["_images"]["up"][m], scaling[2][1]["_images"]["up"][m]) for m in scaling[1][1]["_images"]["up"])
     p = rows["paired_stokes"]
-    print(f"\n== {name} theta={theta} mesh {resolution}^2 x {len(scene.layers)} layers, {len(scene.wavelengths_nm)} wavelengths, {photons} photons (median of {repeat})")
+    first, long_ = rows["nonpol_1wl_first"], rows["nonpol_1wl_longest"]
+    print(f"\n== {name} theta={theta} mesh {resolution}^2 x {len(scene.layers)} layers, {len(wl)} wavelengths, {photons} photons (median of {repeat})")
     print(f"  photons/s (1 worker, paired)      {photons / p['trace']:12.0f}")
     print(f"  casts/s in the tracer             {p['casts'] / p['cast']:12.0f}   ({p['casts'] / photons:.2f} casts/photon)")
     print(f"  raw embreex casts/s, same meshes  {raw:12.0f}")
     print(f"  fraction of trace time in Embree  {p['cast'] / p['trace']:12.2f}   target >= 0.50")
-    print(f"  paired 9-wl / nonpol 1-wl time    {p['trace'] / rows['nonpol_1wl']['trace']:12.2f}   target <= 1.5")
+    print(f"  paired {len(wl)}-wl / nonpol 1-wl time    {p['trace'] / long_['trace']:12.2f}   target <= 1.5   "
+          f"(1 wl = {longest:g} nm, {long_['casts'] / photons:.2f} casts/photon)")
+    print(f"    same, 1 wl = {wl[0]:g} nm            {p['trace'] / first['trace']:12.2f}   "
+          f"({first['casts'] / photons:.2f} casts/photon); per cast: {(p['trace'] / p['casts']) / (first['trace'] / first['casts']):.2f}")
     print(f"  mueller / stokes time             {rows['mueller']['trace'] / p['trace']:12.2f}   target <= 1.3")
-    print(f"  1 worker / 2 workers wall         {p['wall'] / t2:12.2f}   target >= 1.7 (on 2 cores)")
-    print(f"  mesh + Embree build time          {p['mesh']:12.2f} s")
+    print(f"  1 worker / 2 workers wall         {scaling[1][0] / scaling[2][0]:12.2f}   target >= 1.7 (on 2 cores; "
+          f"{scaling_photons} photons, whole run; identical images: {same})")
+    print(f"  mesh build (heightfield + trimesh) {p['mesh']:11.2f} s;  Embree build + kernel loading {p['setup']:.2f} s (once per run)")
 
 
 def bench_mesh(rng):
@@ -135,14 +159,21 @@ def main():
     ap.add_argument("--resolution", type=int, default=768)
     ap.add_argument("--photons", type=int, default=200000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--scaling-photons", type=int, default=1000000, help="photons of the 1- vs 2-worker runs")
     ap.add_argument("--cases", default="sim07:60,sim16:60")
     ap.add_argument("--memory-photons", type=int, default=10**7, help="photons of the memory run (0: skip)")
+    ap.add_argument("--mitsuba", action="store_true",
+                    help="also compare with the Mitsuba 3 tracer (benchmarks/mitsuba_tracer.py) at --resolution, --photons")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     bench_mesh(rng)
-    for case in args.cases.split(","):
+    for case in filter(None, args.cases.split(",")):
         name, theta = case.split(":")
-        bench_scene(name, float(theta), args.resolution, args.photons, args.repeat, rng)
+        bench_scene(name, float(theta), args.resolution, args.photons, args.repeat, rng, args.scaling_photons)
+    if args.mitsuba:
+        from mitsuba_tracer import mitsuba_comparison  # this folder is on sys.path when run as a script
+
+        mitsuba_comparison(args.resolution, args.photons)
     if args.memory_photons:
         bench_memory(args.memory_photons, 1024, 2)
     print(f"\npeak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")

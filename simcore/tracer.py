@@ -123,7 +123,11 @@ def _rotate_z(v, c, s):
 
 
 class Photons:
-    """Structure-of-arrays state of the live photons of a chunk."""
+    """Structure-of-arrays geometric state of the live photons of a chunk.
+
+    ``id`` indexes the chunk's weight arrays (polarised state, scalar weights), which stay in
+    place while the live set is compacted: only these small per-photon arrays are moved.
+    """
 
     def __init__(self, **arrays):
         self.__dict__.update(arrays)
@@ -135,7 +139,8 @@ class Photons:
         return len(self.pos)
 
 
-def _launch(setup: TraceSetup, stack, n: int, rng) -> Photons:
+def _launch(setup: TraceSetup, stack, n: int, rng):
+    """The chunk's photons above the stack, and their weights ``(pol (n, K, 4, m) | None, nonpol (n, K) | None)``."""
     d0 = incident_direction(setup.theta_deg)
     ex0 = xy_axis(d0)
     d = np.broadcast_to(d0, (n, 3)).copy()
@@ -162,11 +167,11 @@ def _launch(setup: TraceSetup, stack, n: int, rng) -> Photons:
         else:
             pol[:, :, np.arange(4), np.arange(4)] = 1.0  # identity: response to every input
     nonpol = np.ones((n, k)) if setup.nonpol else None
-    return Photons(
+    photons = Photons(
         pos=pos, d=d, ex=ex, medium=np.zeros(n, np.int64), nint=np.zeros(n, np.int64), passes=np.zeros(n, np.int64),
-        wraps=np.zeros(n, np.int64),
-        ca=ca, sa=sa, pol=pol, nonpol=nonpol,
+        wraps=np.zeros(n, np.int64), ca=ca, sa=sa, id=np.arange(n),
     )
+    return photons, pol, nonpol
 
 
 _NO_STATE = np.zeros((1, 1, 4, 1))
@@ -177,8 +182,8 @@ EVENT_OK, EVENT_SIDE_MISMATCH, EVENT_LEAK = 0, 1, 2
 
 
 @njit(cache=True)
-def scatter_events(active, pos, d, ex, medium, nint, iface, prim, bary, geometry, media, opaque, dispersive, u, s3_sign,
-                   p_min, eps, pol, has_pol, nonpol, has_nonpol, new_d, new_pos, status, max_weight):
+def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geometry, media, opaque, dispersive, u,
+                   s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol, new_d, new_pos, status, max_weight):
     """The hot path: one facet event for each ``active`` photon (arrays updated in place).
 
     Per photon: the hit point from Embree's barycentrics ``bary`` on triangle ``prim`` of
@@ -196,7 +201,8 @@ def scatter_events(active, pos, d, ex, medium, nint, iface, prim, bary, geometry
     ``status``: EVENT_OK, EVENT_SIDE_MISMATCH (the photon's medium disagreed with the side
     it hit: float32 round-off, corrected), EVENT_LEAK (it met an opaque interface from
     inside: dropped by the caller).  ``max_weight``: the largest weight (``s0`` or scalar, over
-    channels) after the event, for Russian roulette.  Inactive photons (wrapped across the
+    channels) after the event, for Russian roulette.  Photon ``i``'s weights are row ``ids[i]``
+    of ``pol`` / ``nonpol``.  Inactive photons (wrapped across the
     patch edge, no event) keep ``pos`` and ``d`` and get ``max_weight = inf``.  Uses the
     optics modules' scalar functions: the same physics as their array functions.
     """
@@ -256,17 +262,18 @@ def scatter_events(active, pos, d, ex, medium, nint, iface, prim, bary, geometry
         plane_of_incidence_axis_scalar(d[i], normal, ex[i], s_axis)
         c2, s2 = frame_rotation_scalar(ex[i], s_axis, d[i])
         w_max = 0.0
+        row = ids[i]
         for k in range(k_channels):
             a, b, c, s = coef[k, 0], coef[k, 1], coef[k, 2], coef[k, 3]
             if not reflect_here:
                 a, b, c, s = mueller_refract_scalar(0.5 * (a + b), 0.5 * (a - b))
             a, b, c, s = a * weight, b * weight, c * weight, s * weight
             if has_pol:
-                apply_event_scalar(pol[i, k], c2, s2, a, b, c, s, pol[i, k])
-                w_max = max(w_max, pol[i, k, 0, 0])
+                apply_event_scalar(pol[row, k], c2, s2, a, b, c, s, pol[row, k])
+                w_max = max(w_max, pol[row, k, 0, 0])
             if has_nonpol:  # A = F_s + F_p = 2R (reflection) or T_s + T_p = 2(1 - R)
-                nonpol[i, k] *= 0.5 * a
-                w_max = max(w_max, nonpol[i, k])
+                nonpol[row, k] *= 0.5 * a
+                w_max = max(w_max, nonpol[row, k])
         max_weight[i] = w_max
         ex[i, 0], ex[i, 1], ex[i, 2] = s_axis[0], s_axis[1], s_axis[2]
         if reflect_here:
@@ -335,12 +342,12 @@ def _wrap_into_patch(ph: Photons, idx, half):
     ph.wraps[idx] += 1
 
 
-def _scale(ph: Photons, idx, factor):
-    """Multiply the weights of photons ``idx`` by ``factor`` (Russian-roulette survivors)."""
-    if ph.pol is not None:
-        ph.pol[idx] *= factor[:, None, None, None]
-    if ph.nonpol is not None:
-        ph.nonpol[idx] *= factor[:, None]
+def _scale(pol, nonpol, rows, factor):
+    """Multiply the weights of rows ``rows`` by ``factor`` (Russian-roulette survivors)."""
+    if pol is not None:
+        pol[rows] *= factor[:, None, None, None]
+    if nonpol is not None:
+        nonpol[rows] *= factor[:, None]
 
 
 class _Exits:
@@ -378,7 +385,7 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
     counters = {key: 0 for key in COUNTERS}
     counters["launched"] = n
     exits = _Exits()
-    ph = _launch(setup, stack, n, rng)
+    ph, pol, nonpol = _launch(setup, stack, n, rng)
     k = setup.n_channels
     media = setup.media_index
     opaque = setup.opaque
@@ -423,11 +430,10 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
         new_d = np.empty((n_live, 3))
         new_pos = np.empty((n_live, 3))
         max_weight = np.empty(n_live)
-        pol = ph.pol if ph.pol is not None else _NO_STATE
-        nonpol = ph.nonpol if ph.nonpol is not None else _NO_WEIGHT
-        scatter_events(hit, ph.pos, ph.d, ph.ex, ph.medium, ph.nint, iface, prim, bary, geometry, media, opaque,
+        scatter_events(hit, ph.id, ph.pos, ph.d, ph.ex, ph.medium, ph.nint, iface, prim, bary, geometry, media, opaque,
                        dispersive, rng.random(n_live), mueller_module.STOKES_S3_SIGN, P_MIN, eps,
-                       pol, ph.pol is not None, nonpol, ph.nonpol is not None, new_d, new_pos, status, max_weight)
+                       _NO_STATE if pol is None else pol, pol is not None,
+                       _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None, new_d, new_pos, status, max_weight)
         ph.d, ph.pos = new_d, new_pos
         ph.passes += hit
         out.side_mismatch += int(np.count_nonzero(status == EVENT_SIDE_MISMATCH))
@@ -441,7 +447,7 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
             survive = rng.random(len(low)) < q
             alive[low[~survive]] = False
             counters["absorbed"] += int((~survive).sum())
-            _scale(ph, low[survive], 1.0 / q[survive])
+            _scale(pol, nonpol, ph.id[low[survive]], 1.0 / q[survive])
         capped = alive & (ph.passes >= setup.max_interactions)
         counters["bounce_capped"] += int(capped.sum())
         alive &= ~capped
@@ -452,7 +458,7 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
     counters["hit"] = n - counters["missed"]
     for key in COUNTERS:
         out.counters[key] += counters[key]
-    _bin_exits(setup, exits, out, k)
+    _bin_exits(setup, exits, out, k, pol, nonpol)
     out.trace_s += time.perf_counter() - t_start
     return out
 
@@ -465,28 +471,32 @@ def _accumulate(store: dict, key, values):
         store[key] = np.array(values, dtype=np.float64)
 
 
-def _bin_exits(setup: TraceSetup, exits: _Exits, out: ChunkSums, k: int):
-    """Add exit events to the hemisphere images (xy frame) and the energy split of ``out``."""
+def _bin_exits(setup: TraceSetup, exits: _Exits, out: ChunkSums, k: int, pol_rows, nonpol_rows):
+    """Add exit events to the hemisphere images (xy frame) and the energy split of ``out``.
+
+    ``pol_rows`` / ``nonpol_rows``: the chunk's weight arrays (rows = photon ``id``)."""
     r = setup.sensor_resolution
     sides = ["up"] + (["down"] if setup.lower_sensor else [])
     for side in ("up", "down"):
         recs = exits.records[side]
         ph = _concat(recs) if recs else None
         order = None if ph is None else (ph.nint > 1).astype(np.int64)  # 0 single, 1 multiple
+        pol = None if ph is None or pol_rows is None else pol_rows[ph.id]
+        nonpol = None if ph is None or nonpol_rows is None else nonpol_rows[ph.id]
         # energy split (all sides, whether or not a sensor image is kept)
         for mode in ("pol", "nonpol"):
             if (mode == "pol" and not setup.pol_columns) or (mode == "nonpol" and not setup.nonpol):
                 continue
             e = np.zeros((2, k))
             if ph is not None:
-                vals = ph.pol[:, :, 0, 0] if mode == "pol" else ph.nonpol
+                vals = pol[:, :, 0, 0] if mode == "pol" else nonpol
                 for o in (0, 1):
                     e[o] = vals[order == o].sum(axis=0)
             _accumulate(out.energy, (side, mode), e)
         if side == "up" and setup.exit_detectors and setup.pol_columns:
             w, ex = (None, None) if ph is None else (_rotate_z(ph.d, ph.ca, -ph.sa), _rotate_z(ph.ex, ph.ca, -ph.sa))
             for det in setup.exit_detectors:
-                for key, val in det.bin(w, ex, None if ph is None else ph.pol, order).items():
+                for key, val in det.bin(w, ex, pol, order).items():
                     _accumulate(out.pol, key, val)
         if side not in sides:
             continue
@@ -502,9 +512,9 @@ def _bin_exits(setup: TraceSetup, exits: _Exits, out: ChunkSums, k: int):
         flat = order * (r * r) + sensor_pixel(w, r)
         if setup.pol_columns:
             c2, s2 = frame_rotation(ex, xy_axis(w), w)
-            bin_polarised(flat, ph.pol, c2, s2, out.pol[side].reshape((2 * r * r, k, 4, setup.pol_columns)))
+            bin_polarised(flat, pol, c2, s2, out.pol[side].reshape((2 * r * r, k, 4, setup.pol_columns)))
         if setup.nonpol:
-            bin_rows(flat, ph.nonpol, out.nonpol[side].reshape((2 * r * r, k)))
+            bin_rows(flat, nonpol, out.nonpol[side].reshape((2 * r * r, k)))
 
 
 @njit(cache=True)
