@@ -2,8 +2,8 @@
 
 For each case (sim 7 at 60 deg: gold under a 1.5 coat, 9 wavelengths, paired; sim 16 at 60 deg:
 three dielectric layers) at a given mesh resolution it reports, measured in one run:
-photons/s, casts/s, the raw embreex cast rate on the same meshes with rays of the same kind
-(incoherent rays leaving the surface), the fraction of trace time inside Embree, mesh build
+photons/s, casts/s, the raw embreex cast rate on the same meshes with the same rays (every ray
+of a paired run recorded and re-cast alone, in the same batches), the fraction of trace time inside Embree, mesh build
 time, and the ratios of the issue's targets.  Times are medians over --repeat runs.
 
     python benchmarks/throughput.py [--resolution 768] [--photons 200000] [--repeat 3] [--mitsuba]
@@ -46,28 +46,44 @@ def median_time(fn, repeat):
     return statistics.median(times), out
 
 
-def raw_cast_rate(stack: LayerStack, n_rays: int, rng) -> float:
-    """Casts/s of bare embreex on the stack's top medium: rays leaving random surface points."""
-    scenes, _ = stack.medium_scenes
-    top = stack.interfaces[0]
-    idx = rng.integers(0, len(top.faces), n_rays)
-    tri = top.faces[idx]
-    origin = top.vertices[tri].mean(axis=1) + 1e-3 * top.face_normals[idx]
-    d = rng.normal(size=(n_rays, 3))
-    d[:, 2] = np.abs(d[:, 2])
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    o32, d32 = origin.astype(np.float32), d.astype(np.float32)
-    scenes[0].run(o32[:1000], d32[:1000], output=1)
-    t = time.perf_counter()
-    scenes[0].run(o32, d32, output=1)
-    return n_rays / (time.perf_counter() - t)
+class _RecordingScene:
+    """Stands in for the stack's Embree scene: forwards every cast and keeps its rays."""
+
+    def __init__(self, scene):
+        self.scene, self.rays = scene, []
+
+    def run(self, origins, directions, output=1):
+        self.rays.append((origins.copy(), directions.copy()))
+        return self.scene.run(origins, directions, output=output)
 
 
-def bench_scene(name, theta, resolution, photons, repeat, rng, scaling_photons):
+def replayed_cast_rate(scene, theta, photons, stack: LayerStack, repeat) -> float:
+    """Casts/s of bare embreex re-casting exactly the rays of a paired tracer run (same batches)."""
+    from simcore.plan import make_plan
+    from simcore.run import trace_photons, trace_setup
+
+    setup = trace_setup(scene, make_plan(scene), RunOptions(theta_deg=theta, photons=photons))
+    scenes, ids = stack.medium_scenes
+    recorder = _RecordingScene(scenes[0])
+    stack._scenes = ([recorder] * len(scenes), ids)
+    try:
+        trace_photons(None, setup, photons, 1, 1, 1 << 16, False, stack)
+    finally:
+        stack._scenes = (scenes, ids)
+    n = sum(len(o) for o, _ in recorder.rays)
+
+    def replay():
+        for o, d in recorder.rays:
+            scenes[0].run(o, d, output=1)
+
+    return n / median_time(replay, repeat)[0]
+
+
+def bench_scene(name, theta, resolution, photons, repeat, scaling_photons):
     scene = load_scene(os.path.join(SCENES, f"{name}.yaml"))
     scene = replace(scene, mesh=replace(scene.mesh, resolution=(resolution,) * len(scene.layers)))
     stack = LayerStack(heightfield_specs(scene))
-    raw = raw_cast_rate(stack, 400000, rng)
+    raw = replayed_cast_rate(scene, theta, photons, stack, repeat)
     wl = scene.wavelengths_nm
     # a 1-wavelength non-polarised run at the first listed wavelength and at the one whose
     # paths are longest (highest bottom reflectance): the paired run keeps a path alive while
@@ -98,7 +114,7 @@ def bench_scene(name, theta, resolution, photons, repeat, rng, scaling_photons):
     print(f"\n== {name} theta={theta} mesh {resolution}^2 x {len(scene.layers)} layers, {len(wl)} wavelengths, {photons} photons (median of {repeat})")
     print(f"  photons/s (1 worker, paired)      {photons / p['trace']:12.0f}")
     print(f"  casts/s in the tracer             {p['casts'] / p['cast']:12.0f}   ({p['casts'] / photons:.2f} casts/photon)")
-    print(f"  raw embreex casts/s, same meshes  {raw:12.0f}")
+    print(f"  raw embreex casts/s, same rays    {raw:12.0f}   (the paired run's own rays re-cast in the same batches)")
     print(f"  fraction of trace time in Embree  {p['cast'] / p['trace']:12.2f}   target >= 0.50")
     print(f"  paired {len(wl)}-wl / nonpol 1-wl time    {p['trace'] / long_['trace']:12.2f}   target <= 1.5   "
           f"(1 wl = {longest:g} nm, {long_['casts'] / photons:.2f} casts/photon)")
@@ -110,7 +126,7 @@ def bench_scene(name, theta, resolution, photons, repeat, rng, scaling_photons):
     print(f"  mesh build (heightfield + trimesh) {p['mesh']:11.2f} s;  Embree build + kernel loading {p['setup']:.2f} s (once per run)")
 
 
-def bench_mesh(rng):
+def bench_mesh():
     spec = HeightfieldSpec(alpha_x=0.4, alpha_y=0.4, size=400.0, resolution=768, waves=1000, seed=1)
     t_fast, _ = median_time(lambda: beckmann_heightfield(spec), 3)
     x = grid_coordinates(spec.size, spec.resolution)
@@ -165,11 +181,10 @@ def main():
     ap.add_argument("--mitsuba", action="store_true",
                     help="also compare with the Mitsuba 3 tracer (benchmarks/mitsuba_tracer.py) at --resolution, --photons")
     args = ap.parse_args()
-    rng = np.random.default_rng(0)
-    bench_mesh(rng)
+    bench_mesh()
     for case in filter(None, args.cases.split(",")):
         name, theta = case.split(":")
-        bench_scene(name, float(theta), args.resolution, args.photons, args.repeat, rng, args.scaling_photons)
+        bench_scene(name, float(theta), args.resolution, args.photons, args.repeat, args.scaling_photons)
     if args.mitsuba:
         from mitsuba_tracer import mitsuba_comparison  # this folder is on sys.path when run as a script
 
