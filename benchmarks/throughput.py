@@ -6,14 +6,16 @@ photons/s, casts/s, the raw embreex cast rate on the same meshes with the same r
 of a paired run recorded and re-cast alone, in the same batches), the fraction of trace time inside Embree, mesh build
 time, and the ratios of the issue's targets.  Times are medians over --repeat runs.
 
-    python benchmarks/throughput.py [--resolution 768] [--photons 200000] [--repeat 3] [--mitsuba]
+    python benchmarks/throughput.py [--resolution 768] [--photons 200000] [--repeat 3]
+        [--mitsuba [--mitsuba-resolution 512] [--mitsuba-photons 10000000]]
 
 Trace times are photon-tracing times of one worker (``timing.photon_trace_s``: the Embree build
 and kernel loading, once per run, are printed separately); the worker scaling compares whole
 runs (``--scaling-photons``).
 
 ``--mitsuba`` adds the comparison with a Mitsuba 3 tracer of the same job (sim01 at 65 deg, same
-meshes; see benchmarks/mitsuba_tracer.py); it prints "skipped: ..." when Mitsuba cannot run.
+meshes, its own resolution and photon count; see benchmarks/mitsuba_tracer.py); it prints
+"skipped: ..." when Mitsuba cannot run.
 """
 
 from __future__ import annotations
@@ -179,7 +181,9 @@ def main():
     ap.add_argument("--cases", default="sim07:60,sim16:60")
     ap.add_argument("--memory-photons", type=int, default=10**7, help="photons of the memory run (0: skip)")
     ap.add_argument("--mitsuba", action="store_true",
-                    help="also compare with the Mitsuba 3 tracer (benchmarks/mitsuba_tracer.py) at --resolution, --photons")
+                    help="also compare with the Mitsuba 3 tracer (benchmarks/mitsuba_tracer.py)")
+    ap.add_argument("--mitsuba-resolution", type=int, default=512)
+    ap.add_argument("--mitsuba-photons", type=int, default=10**7)
     args = ap.parse_args()
     bench_mesh()
     for case in filter(None, args.cases.split(",")):
@@ -188,7 +192,7 @@ def main():
     if args.mitsuba:
         from mitsuba_tracer import mitsuba_comparison  # this folder is on sys.path when run as a script
 
-        mitsuba_comparison(args.resolution, args.photons)
+        mitsuba_comparison(args.mitsuba_resolution, args.mitsuba_photons)
     if args.memory_photons:
         bench_memory(args.memory_photons, 1024, 2)
     print(f"\npeak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
