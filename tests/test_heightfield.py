@@ -97,3 +97,13 @@ def test_periodic_patch_tiles_seamlessly():
     assert np.all(np.abs(fx - gx) <= step / 2 + 1e-12) and np.all(np.abs(fy - gy) <= step / 2 + 1e-12)
     # rounding adds step^2/12 per axis: 0.07 % of alpha^2 here, far below the 4.5 % realisation scatter
     assert abs(np.sum(fx**2 + fy**2) / np.sum(gx**2 + gy**2) - 1) < 0.005
+
+
+def test_stack_face_normals_equal_trimesh():
+    """The stack's own unit normals (no mesh-sized temporaries) are trimesh's face normals."""
+    from simcore.surfaces.stack import unit_face_normals
+
+    spec = HeightfieldSpec(alpha_x=0.8, alpha_y=0.3, size=60.0, resolution=96, seed=5)
+    mesh = heightfield_mesh(beckmann_heightfield(spec), spec.size)
+    ours = unit_face_normals(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int32))
+    np.testing.assert_allclose(ours, mesh.face_normals, atol=1e-12)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
+from numba import njit
 
 from .heightfield import HeightfieldSpec, cached_heightfield, heightfield_mesh
 
@@ -31,6 +32,21 @@ class Interface:
     face_normals: np.ndarray  # (F, 3) unit, +z hemisphere
     z_min: float
     z_max: float
+
+
+@njit(cache=True)
+def unit_face_normals(vertices, faces):
+    """Unit normals ``(F, 3)`` of triangles ``faces`` (right-hand rule of their vertex order,
+    as trimesh's ``face_normals``), without the mesh-sized temporaries of a vectorised form."""
+    out = np.empty((faces.shape[0], 3))
+    for i in range(faces.shape[0]):
+        a, b, c = vertices[faces[i, 0]], vertices[faces[i, 1]], vertices[faces[i, 2]]
+        e1x, e1y, e1z = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+        e2x, e2y, e2z = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+        nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        out[i, 0], out[i, 1], out[i, 2] = nx / norm, ny / norm, nz / norm
+    return out
 
 
 class LayerStack:
@@ -49,13 +65,14 @@ class LayerStack:
             if i > 0:
                 z_offset = self.interfaces[-1].z_min - gap - float(heights.max())
             mesh = heightfield_mesh(heights, spec.size, z_offset)
+            vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int32)
             self.interfaces.append(
                 Interface(
                     spec=spec,
                     z_offset=z_offset,
-                    vertices=np.asarray(mesh.vertices),
-                    faces=np.asarray(mesh.faces, dtype=np.int32),
-                    face_normals=np.asarray(mesh.face_normals),
+                    vertices=vertices,
+                    faces=faces,
+                    face_normals=unit_face_normals(vertices, faces),
                     z_min=float(heights.min()) + z_offset,
                     z_max=float(heights.max()) + z_offset,
                 )
