@@ -108,10 +108,11 @@ def _worker_init(specs, setup, progress_counter, stack=None):
     _WORKER["counter"] = progress_counter
 
 
-def _trace_slot(args):
+def _trace_slot(args, total: ChunkSums | None = None):
+    """Trace one sum slot's chunks into ``total`` (a new :class:`ChunkSums` when None)."""
     slot, chunks, seed = args
     stack, setup, counter = _WORKER["stack"], _WORKER["setup"], _WORKER.get("counter")
-    total = ChunkSums()
+    total = ChunkSums() if total is None else total
     for c, n in chunks:
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(c,))))
         trace_chunk(setup, stack, n, rng, into=total)
@@ -140,11 +141,15 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     setup_s = time.perf_counter() - t_setup
     bar = _progress_bar(photons, progress)
     results = {}
+    sums = ChunkSums()
     if workers == 1:
+        # one accumulator serves every slot in turn; slots are added in order, as below
         _WORKER.update(stack=stack, setup=setup, counter=None)
+        slot_sums = ChunkSums()
         for task in tasks:
-            slot, total = _trace_slot(task)
-            results[slot] = total
+            slot_sums.reset()
+            _trace_slot(task, slot_sums)
+            sums.add(slot_sums)
             if bar is not None:
                 bar.update(sum(n for _, n in task[1]))
     else:
@@ -166,7 +171,6 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     if bar is not None:
         bar.close()
     _WORKER.clear()  # do not keep the stack (and its Embree scene) alive after the run
-    sums = ChunkSums()
     for s in sorted(results):
         sums.add(results[s])
     sums.setup_s = setup_s

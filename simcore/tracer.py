@@ -36,6 +36,8 @@ import numpy as np
 from numba import njit
 
 from .frames import incident_direction, xy_axis
+from .kernel_cache import drop_stale
+from .optics import fresnel as fresnel_module
 from .optics import mueller as mueller_module
 from .optics.fresnel import reflect_scalar, refract_scalar
 from .optics.mueller import (
@@ -47,6 +49,9 @@ from .optics.mueller import (
     plane_of_incidence_axis_scalar,
     rotate_stokes_scalar,
 )
+
+# the kernels below inline the optics modules' scalar functions
+drop_stale(__file__, mueller_module.__file__, fresnel_module.__file__)
 
 P_MIN = 0.02
 ROULETTE_WEIGHT = 1e-2
@@ -103,7 +108,7 @@ class ChunkSums:
             mine, theirs = getattr(self, store), getattr(other, store)
             for key, val in theirs.items():
                 if key in mine:
-                    mine[key] = mine[key] + val
+                    mine[key] += val  # in place: large fresh arrays are costly to fault in
                 else:
                     mine[key] = val.copy()
         self.casts += other.casts
@@ -112,6 +117,15 @@ class ChunkSums:
         self.side_mismatch += other.side_mismatch
         self.wraps += other.wraps
         self.max_interactions_seen = max(self.max_interactions_seen, other.max_interactions_seen)
+
+    def reset(self):
+        """Zero every sum, keeping the arrays (for reuse as the next accumulator)."""
+        self.counters = {k: 0 for k in COUNTERS}
+        for store in (self.pol, self.nonpol, self.energy):
+            for val in store.values():
+                val.fill(0.0)
+        self.casts, self.cast_s, self.trace_s, self.side_mismatch, self.wraps = 0, 0.0, 0.0, 0, 0
+        self.max_interactions_seen = 0
 
 
 def _rotate_z(v, c, s):
@@ -139,6 +153,19 @@ class Photons:
         return len(self.pos)
 
 
+_SCRATCH = {}
+
+
+def _scratch(name, shape):
+    """A per-process array of ``shape`` reused by every chunk (fresh large arrays are slow to
+    fault in): the leading rows of a buffer at least that long.  A chunk's weights live in it
+    until its exits are binned."""
+    buf = _SCRATCH.get(name)
+    if buf is None or buf.shape[1:] != shape[1:] or len(buf) < shape[0]:
+        buf = _SCRATCH[name] = np.empty(shape)
+    return buf[: shape[0]]
+
+
 def _launch(setup: TraceSetup, stack, n: int, rng):
     """The chunk's photons above the stack, and their weights ``(pol (n, K, 4, m) | None, nonpol (n, K) | None)``."""
     d0 = incident_direction(setup.theta_deg)
@@ -161,12 +188,16 @@ def _launch(setup: TraceSetup, stack, n: int, rng):
     pol = None
     if setup.pol_columns:
         m = setup.pol_columns
-        pol = np.zeros((n, k, 4, m))
+        pol = _scratch("pol", (n, k, 4, m))
+        pol.fill(0.0)
         if m == 1:
             pol[:, :, :, 0] = np.asarray(setup.input_stokes or (1.0, 0.0, 0.0, 0.0))[None, None, :]
         else:
             pol[:, :, np.arange(4), np.arange(4)] = 1.0  # identity: response to every input
-    nonpol = np.ones((n, k)) if setup.nonpol else None
+    nonpol = None
+    if setup.nonpol:
+        nonpol = _scratch("nonpol", (n, k))
+        nonpol.fill(1.0)
     photons = Photons(
         pos=pos, d=d, ex=ex, medium=np.zeros(n, np.int64), nint=np.zeros(n, np.int64), passes=np.zeros(n, np.int64),
         wraps=np.zeros(n, np.int64), ca=ca, sa=sa, id=np.arange(n),
@@ -481,22 +512,20 @@ def _bin_exits(setup: TraceSetup, exits: _Exits, out: ChunkSums, k: int, pol_row
         recs = exits.records[side]
         ph = _concat(recs) if recs else None
         order = None if ph is None else (ph.nint > 1).astype(np.int64)  # 0 single, 1 multiple
-        pol = None if ph is None or pol_rows is None else pol_rows[ph.id]
-        nonpol = None if ph is None or nonpol_rows is None else nonpol_rows[ph.id]
         # energy split (all sides, whether or not a sensor image is kept)
         for mode in ("pol", "nonpol"):
             if (mode == "pol" and not setup.pol_columns) or (mode == "nonpol" and not setup.nonpol):
                 continue
             e = np.zeros((2, k))
             if ph is not None:
-                vals = pol[:, :, 0, 0] if mode == "pol" else nonpol
+                vals = pol_rows[ph.id, :, 0, 0] if mode == "pol" else nonpol_rows[ph.id]
                 for o in (0, 1):
                     e[o] = vals[order == o].sum(axis=0)
             _accumulate(out.energy, (side, mode), e)
         if side == "up" and setup.exit_detectors and setup.pol_columns:
             w, ex = (None, None) if ph is None else (_rotate_z(ph.d, ph.ca, -ph.sa), _rotate_z(ph.ex, ph.ca, -ph.sa))
             for det in setup.exit_detectors:
-                for key, val in det.bin(w, ex, pol, order).items():
+                for key, val in det.bin(w, ex, None if ph is None else pol_rows[ph.id], order).items():
                     _accumulate(out.pol, key, val)
         if side not in sides:
             continue
@@ -512,28 +541,32 @@ def _bin_exits(setup: TraceSetup, exits: _Exits, out: ChunkSums, k: int, pol_row
         flat = order * (r * r) + sensor_pixel(w, r)
         if setup.pol_columns:
             c2, s2 = frame_rotation(ex, xy_axis(w), w)
-            bin_polarised(flat, pol, c2, s2, out.pol[side].reshape((2 * r * r, k, 4, setup.pol_columns)))
+            bin_polarised(flat, ph.id, pol_rows, c2, s2, out.pol[side].reshape((2 * r * r, k, 4, setup.pol_columns)))
         if setup.nonpol:
-            bin_rows(flat, nonpol, out.nonpol[side].reshape((2 * r * r, k)))
+            bin_rows(flat, ph.id, nonpol_rows, out.nonpol[side].reshape((2 * r * r, k)))
 
 
 @njit(cache=True)
-def bin_polarised(flat_index, pol, c2, s2, out):
-    """``out[flat_index[i]] += R(c2[i], s2[i]) pol[i]`` per channel: states ``(n, K, 4, m)``
-    re-expressed in the sensor's frame and summed into pixels ``out (bins, K, 4, m)``."""
-    tmp = np.empty(pol.shape[2:])
-    for i in range(pol.shape[0]):
-        row = flat_index[i]
+def bin_polarised(flat_index, rows, pol, c2, s2, out):
+    """``out[flat_index[i]] += R(c2[i], s2[i]) pol[rows[i]]`` per channel: exit states
+    (``pol``: ``(N, K, 4, m)``, re-expressed in place in the sensor's frame) summed into pixels
+    ``out (bins, K, 4, m)`` in exit order."""
+    for i in range(flat_index.shape[0]):
+        b, row = flat_index[i], rows[i]
         for k in range(pol.shape[1]):
-            rotate_stokes_scalar(pol[i, k], c2[i], s2[i], tmp)
-            out[row, k] += tmp
+            rotate_stokes_scalar(pol[row, k], c2[i], s2[i], pol[row, k])
+            for q in range(4):
+                for j in range(pol.shape[3]):
+                    out[b, k, q, j] += pol[row, k, q, j]
 
 
 @njit(cache=True)
-def bin_rows(flat_index, values, out):
-    """``out[flat_index[i]] += values[i]`` (rows summed in photon order)."""
-    for i in range(values.shape[0]):
-        out[flat_index[i]] += values[i]
+def bin_rows(flat_index, rows, values, out):
+    """``out[flat_index[i]] += values[rows[i]]`` (summed in exit order)."""
+    for i in range(flat_index.shape[0]):
+        b, row = flat_index[i], rows[i]
+        for k in range(values.shape[1]):
+            out[b, k] += values[row, k]
 
 
 def _concat(recs):

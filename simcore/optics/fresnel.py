@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fresnel_amplitudes_scalar(cos_i, eta):
     """Born & Wolf amplitudes ``(r_s, r_p, t_s, t_p, cos_t)`` for one ``cos_i`` and complex ``eta``.
 
@@ -89,7 +89,7 @@ def fresnel_reflectance_ab(theta_rad, n0, n1, k):
     return f_s, f_p
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reflect_scalar(d, n, out):
     """``out = d - 2 (d.n) n`` for 3-vectors (either orientation of the unit normal ``n``)."""
     dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2]
@@ -97,7 +97,7 @@ def reflect_scalar(d, n, out):
         out[j] = d[j] - 2.0 * dn * n[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def refract_scalar(d, n, eta, out):
     """pbrt's ``Refract``: ``out`` = refracted unit direction; returns False under total
     internal reflection (then ``out`` = the mirror direction).  ``n`` faces the incident side."""

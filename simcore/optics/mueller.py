@@ -30,12 +30,16 @@ import numpy as np
 from numba import njit
 
 from .fresnel import _rows, fresnel_amplitudes_scalar
+from ..kernel_cache import drop_stale
+from . import fresnel as _fresnel
+
+drop_stale(__file__, _fresnel.__file__)  # the kernels below inline fresnel_amplitudes_scalar
 
 #: Handedness of ``s3`` (see module docstring); agrees with NIST SCATMECH (pinned by tests).
 STOKES_S3_SIGN = -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mueller_reflect_scalar(cos_i, eta, s3_sign):
     """``(A, B, C, S)`` of reflection for one facet; ``s3_sign`` = :data:`STOKES_S3_SIGN`."""
     r_s, r_p, _, _, _ = fresnel_amplitudes_scalar(cos_i, eta)
@@ -45,7 +49,7 @@ def mueller_reflect_scalar(cos_i, eta, s3_sign):
     return f_s + f_p, f_s - f_p, 2.0 * w.real, s3_sign * 2.0 * w.imag
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mueller_refract_scalar(f_s, f_p):
     """``(A, B, C, S)`` of refraction from the reflectances of a dielectric interface."""
     t_s = min(max(1.0 - f_s, 0.0), 1.0)
@@ -105,7 +109,7 @@ def fresnel_mueller_matrix(coeffs):
     return 0.5 * m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotate_stokes_scalar(x, c2, s2, out):
     """``out = R(c2, s2) @ x`` for ``x``: (4, m) (see :func:`rotate_stokes_frame`); ``out`` may be ``x``."""
     for j in range(x.shape[1]):
@@ -114,7 +118,7 @@ def rotate_stokes_scalar(x, c2, s2, out):
         out[0, j], out[1, j], out[2, j], out[3, j] = x[0, j], x1, x2, x[3, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def apply_event_scalar(x, c2, s2, a, b, c, s, out):
     """``out = 1/2 [[a,b,0,0],[b,a,0,0],[0,0,c,-s],[0,0,s,c]] @ R(c2, s2) @ x`` for ``x``: (4, m).
 
@@ -166,7 +170,7 @@ def rotation_mueller(cos_2phi, sin_2phi):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def frame_rotation_scalar(u, v, k):
     """``(cos 2phi, sin 2phi)`` taking unit axis ``u`` to ``v`` about ``k`` (3-vectors)."""
     c = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
@@ -217,7 +221,7 @@ def _rotate_stokes_loop(x, c2, s2, out):
         rotate_stokes_scalar(x[i], c2[i], s2[i], out[i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def plane_of_incidence_axis_scalar(d, n, fallback, out):
     """``out = normalise(d x n)``; ``fallback`` (already perpendicular to ``d``) where ``d || n``."""
     s0 = d[1] * n[2] - d[2] * n[1]

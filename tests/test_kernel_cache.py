@@ -1,0 +1,27 @@
+"""Cached numba kernels are dropped when a module they inline changes."""
+
+from simcore.kernel_cache import drop_stale
+
+
+def test_drop_stale_only_when_a_dependency_changed(tmp_path):
+    module, dep = tmp_path / "kern.py", tmp_path / "dep.py"
+    module.write_text("x = 1\n")
+    dep.write_text("def f(): return 1\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+
+    def cached():
+        for name in ("kern.f-1.py311.nbi", "kern.f-1.py311.1.nbc"):
+            (cache / name).write_bytes(b"")
+
+    cached()
+    drop_stale(str(module), str(dep))  # first sight of the dependency: cannot vouch for the cache
+    assert not list(cache.glob("kern.*.nb?"))
+    cached()
+    (cache / "other.g-1.py311.nbi").write_bytes(b"")
+    drop_stale(str(module), str(dep))  # unchanged: kept
+    assert len(list(cache.glob("kern.*.nb?"))) == 2
+    dep.write_text("def f(): return 2\n")
+    drop_stale(str(module), str(dep))  # changed: dropped, other modules' caches untouched
+    assert not list(cache.glob("kern.*.nb?"))
+    assert (cache / "other.g-1.py311.nbi").exists()
