@@ -123,8 +123,10 @@ def bench_scene(name, theta, resolution, photons, repeat, scaling_photons):
     print(f"    same, 1 wl = {wl[0]:g} nm            {p['trace'] / first['trace']:12.2f}   "
           f"({first['casts'] / photons:.2f} casts/photon); per cast: {(p['trace'] / p['casts']) / (first['trace'] / first['casts']):.2f}")
     print(f"  mueller / stokes time             {rows['mueller']['trace'] / p['trace']:12.2f}   target <= 1.3")
+    phase = {w: scaling[w][1]["timing"]["trace_s"] - scaling[w][1]["timing"]["setup_s"] for w in (1, 2)}
     print(f"  1 worker / 2 workers wall         {scaling[1][0] / scaling[2][0]:12.2f}   target >= 1.7 (on 2 cores; "
           f"{scaling_photons} photons, whole run; identical images: {same})")
+    print(f"    tracing phase only              {phase[1] / phase[2]:12.2f}   (without the serial mesh, Embree build, outputs)")
     print(f"  mesh build (heightfield + trimesh) {p['mesh']:11.2f} s;  Embree build + kernel loading {p['setup']:.2f} s (once per run)")
 
 

@@ -8,6 +8,7 @@ ${PYTHON:-python3} -m snakemake --cores "${CORES:-2}" "$@"
 mkdir -p reports
 ${PYTHON:-python3} -m snakemake --cores "${CORES:-2}" --report reports/report.html "$@"
 for table in results/summary/summary.md results/heitz/heitz_comparison.md results/scatmech/scatmech_comparison.md \
-             results/accuracy/accuracy_summary.md results/accuracy/planner_decisions.md; do
+             results/accuracy/accuracy_summary.md results/accuracy/planner_decisions.md \
+             results/accuracy/skip_savings.md; do
   if [ -f "$table" ]; then cp "$table" reports/; fi
 done

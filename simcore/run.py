@@ -109,10 +109,13 @@ def _worker_init(specs, setup, progress_counter, stack=None):
 
 
 def _trace_slot(args, total: ChunkSums | None = None):
-    """Trace one sum slot's chunks into ``total`` (a new :class:`ChunkSums` when None)."""
+    """Trace one sum slot's chunks into ``total`` (by default the process's own accumulator,
+    zeroed first: it is returned pickled, and its arrays stay allocated for the next slot)."""
     slot, chunks, seed = args
     stack, setup, counter = _WORKER["stack"], _WORKER["setup"], _WORKER.get("counter")
-    total = ChunkSums() if total is None else total
+    if total is None:
+        total = _WORKER.setdefault("sums", ChunkSums())
+        total.reset()
     for c, n in chunks:
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(c,))))
         trace_chunk(setup, stack, n, rng, into=total)

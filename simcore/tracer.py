@@ -107,7 +107,12 @@ class ChunkSums:
         for store in ("pol", "nonpol", "energy"):
             mine, theirs = getattr(self, store), getattr(other, store)
             for key, val in theirs.items():
-                if key in mine:
+                if isinstance(val, SparseRows):
+                    if key in mine:
+                        val.add_into(mine[key])
+                    else:
+                        mine[key] = val.to_dense()
+                elif key in mine:
                     mine[key] += val  # in place: large fresh arrays are costly to fault in
                 else:
                     mine[key] = val.copy()
@@ -118,6 +123,13 @@ class ChunkSums:
         self.wraps += other.wraps
         self.max_interactions_seen = max(self.max_interactions_seen, other.max_interactions_seen)
 
+    def __getstate__(self):
+        """Pickled (from a worker to the parent) with sensor images as their non-zero pixels."""
+        state = self.__dict__.copy()
+        for store in ("pol", "nonpol"):
+            state[store] = {key: SparseRows.of(val) if val.ndim >= 3 else val for key, val in state[store].items()}
+        return state
+
     def reset(self):
         """Zero every sum, keeping the arrays (for reuse as the next accumulator)."""
         self.counters = {k: 0 for k in COUNTERS}
@@ -126,6 +138,28 @@ class ChunkSums:
                 val.fill(0.0)
         self.casts, self.cast_s, self.trace_s, self.side_mismatch, self.wraps = 0, 0.0, 0.0, 0, 0
         self.max_interactions_seen = 0
+
+
+class SparseRows:
+    """An image ``(a, b, c, ...)`` as its non-zero rows over the first three axes (order, row,
+    column of a sensor): adding it to a dense image is exact (the omitted rows are zeros)."""
+
+    def __init__(self, shape, rows, values):
+        self.shape, self.rows, self.values = shape, rows, values
+
+    @classmethod
+    def of(cls, dense):
+        flat = dense.reshape(dense.shape[0] * dense.shape[1] * dense.shape[2], -1)
+        rows = np.flatnonzero(np.any(flat != 0.0, axis=1))
+        return cls(dense.shape, rows, flat[rows])
+
+    def add_into(self, dense):
+        dense.reshape(len(dense.reshape(-1)) // self.values.shape[1], -1)[self.rows] += self.values
+
+    def to_dense(self):
+        dense = np.zeros(self.shape)
+        self.add_into(dense)
+        return dense
 
 
 def _rotate_z(v, c, s):

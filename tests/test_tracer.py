@@ -123,3 +123,19 @@ def test_mueller_run_first_column_equals_stokes_run():
     mueller = run(scene, 50.0, photons=20000, seed=3, mueller=True)
     np.testing.assert_allclose(mueller["_images"]["up"]["pol"][..., :, 0], stokes["_images"]["up"]["pol"][..., :, 0],
                                rtol=1e-10, atol=1e-12)
+
+
+def test_sparse_rows_add_exactly_like_the_dense_image():
+    from simcore.tracer import SparseRows
+
+    rng = np.random.default_rng(3)
+    dense = np.zeros((2, 8, 8, 3, 4, 1))
+    dense[0, 2, 5] = rng.normal(size=(3, 4, 1))
+    dense[1, 7, 0, 1] = rng.normal(size=(4, 1))
+    sparse = SparseRows.of(dense)
+    assert len(sparse.rows) == 2
+    base = rng.normal(size=dense.shape)
+    via_sparse = base.copy()
+    sparse.add_into(via_sparse)
+    assert np.array_equal(via_sparse, base + dense)
+    assert np.array_equal(sparse.to_dense(), dense)
