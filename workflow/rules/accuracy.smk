@@ -107,6 +107,7 @@ rule skip_cost:
     params:
         theta_deg=60.0,
         photons=ACC["skip_photons"],
+        repeats=3,
     threads: 1
     resources:
         mem_mb=6000,

@@ -35,5 +35,5 @@ df["saving_fraction"] = df.saved_s / df.campaign_trace_without_skips_s
 df.to_csv(sm.output.csv, index=False)
 Path(sm.output.md).write_text(
     f"Exact skips: measured speed-up per scene ({sm.params.photons} photons at {sm.params.theta_deg:g} deg, with "
-    "and without the skips, same seed) applied to the campaign's own tracing time (CPU-s, all angles and chunks).\n\n"
+    "and without the skips, same seed, medians of 3 alternating pairs) applied to the campaign's own tracing time (CPU-s, all angles and chunks).\n\n"
     + df.to_markdown(index=False, floatfmt=".3g") + "\n")
