@@ -581,10 +581,17 @@ def test_fuzzed_scene_files_never_raise_in_the_cli(fuzz_dir, capsys, text):
 # ------------------------------------------------------------------------ killed runs (atomic writes)
 
 
+def _default_sigint():
+    """In the child: Ctrl-C as in a terminal, even when the tests run as a background job
+    (whose children inherit SIGINT ignored, so Python would not install its handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_long_run(scene, out):
     cmd = [sys.executable, "-m", "simcore.cli", "run", str(scene), "--theta", "60", "--photons", str(10**8),
            "--workers", "1", "--out", str(out)]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, text=True)
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, text=True,
+                            preexec_fn=_default_sigint)
 
 
 def _wait_until_tracing(proc, out, timeout=60.0):
