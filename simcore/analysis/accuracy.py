@@ -13,6 +13,8 @@ origin in log space and :func:`time_to_reach` inverts it.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .difference import HEADLINE, analyse_images, rebin
@@ -66,7 +68,8 @@ def independent_noise_floor(pol_a, pol_b, nonpol_a, nonpol_b, f_pol, mask):
     difference of the two merged independent estimates and zero mean.
     """
     e = np.abs((pol_a - pol_b) - (nonpol_a - nonpol_b)) / 2.0
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # cells without any f_pol > 0: NaN, masked below
         adm = np.nanmean(np.where(f_pol > 0, e / f_pol, np.nan), axis=-1)
     v = np.where(mask & np.isfinite(adm), adm, -np.inf)
     return float(v.max()) if np.isfinite(v).any() else float("nan")
