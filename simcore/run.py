@@ -102,8 +102,8 @@ def chunk_sizes(photons: int, chunk: int) -> list[int]:
 _WORKER = {}
 
 
-def _worker_init(specs, setup, progress_counter, stack=None):
-    _WORKER["stack"] = stack if stack is not None else LayerStack(specs)
+def _worker_init(stack, setup, progress_counter):
+    _WORKER["stack"] = stack  # inherited (fork) with its Embree scene; rebuilt lazily after a pickle
     _WORKER["setup"] = setup
     _WORKER["counter"] = progress_counter
 
@@ -158,7 +158,7 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     else:
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
         counter = ctx.Value("q", 0)
-        with ctx.Pool(workers, initializer=_worker_init, initargs=(specs, setup, counter, stack)) as pool:
+        with ctx.Pool(workers, initializer=_worker_init, initargs=(stack, setup, counter)) as pool:
             pending = pool.map_async(_trace_slot, tasks)
             done = 0
             while not pending.ready():

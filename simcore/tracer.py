@@ -154,7 +154,7 @@ class SparseRows:
         return cls(dense.shape, rows, flat[rows])
 
     def add_into(self, dense):
-        dense.reshape(len(dense.reshape(-1)) // self.values.shape[1], -1)[self.rows] += self.values
+        dense.reshape(-1, self.values.shape[1])[self.rows] += self.values
 
     def to_dense(self):
         dense = np.zeros(self.shape)
@@ -432,7 +432,6 @@ def warm_up(setup: TraceSetup, stack):
     Called once before tracing, so that per-photon timings exclude set-up and forked workers
     inherit the built scene instead of rebuilding it.
     """
-    stack.packed_geometry
     trace_chunk(setup, stack, 64, np.random.default_rng(0))
 
 

@@ -3,7 +3,6 @@ smoke profile, the difference statistics on synthetic images, the chunk merge, h
 
 from __future__ import annotations
 
-import copy
 import json
 import shutil
 import subprocess

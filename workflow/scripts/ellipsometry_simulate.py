@@ -11,12 +11,14 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import wfcommon  # noqa: E402
 
-from simcore.analysis.ellipsometer import Instrument
-from simcore.ellipsometry import run_sandpaper, run_scene_ellipsometer, save_measurement
-from simcore.run import package_versions, write_json
-from simcore.scene import load_scene
-from simcore.surfaces.sandpaper import load_spec
+from simcore.analysis.ellipsometer import Instrument  # noqa: E402
+from simcore.ellipsometry import run_sandpaper, run_scene_ellipsometer, save_measurement  # noqa: E402
+from simcore.run import package_versions, write_json  # noqa: E402
+from simcore.scene import load_scene  # noqa: E402
+from simcore.surfaces.sandpaper import load_spec  # noqa: E402
 
 
 def instrument_for(theta_deg, settings):
@@ -42,9 +44,8 @@ def simulate(kind, source, surface, theta_deg, seed, settings, max_interactions,
           f"diagnostics {info['diagnostics']}", file=log)
     save_measurement(meas, out_npz)
     table = meas.table(surface)
-    tmp = Path(out_table).with_name(f".{Path(out_table).name}.tmp")
-    table.to_csv(tmp, index=False, float_format="%.8g")
-    tmp.replace(out_table)
+    with wfcommon.atomic_output(out_table) as tmp:
+        table.to_csv(tmp, index=False, float_format="%.8g")
     info.update(surface_name=surface, kind=kind, source=str(source), theta_deg=float(theta_deg),
                 instrument=ins.to_dict(), versions=package_versions(), total_s=time.perf_counter() - t0,
                 leak_fraction=(c["leaked"] + info["diagnostics"]["side_mismatch"]) / max(c["hit"], 1))

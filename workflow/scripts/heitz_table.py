@@ -17,9 +17,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import wfcommon  # noqa: E402
-
 from simcore.analysis.merge import energy_standard_errors, merge_summaries  # noqa: E402
 
 QUANT = {"Rs": "R_single", "Rm": "R_multi", "Ts": "T_single", "Tm": "T_multi"}

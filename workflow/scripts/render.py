@@ -6,7 +6,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from simcore.analysis.colour import cmf_source, render_pair  # noqa: E402
 from simcore.analysis.difference import s0_stack  # noqa: E402

@@ -5,12 +5,16 @@ Writes ``comparison.json`` (metrics with Monte Carlo errors, s3 statistics, shad
 metrics with their standard errors to the log.
 """
 
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from simcore.analysis import scatmech_compare as scm
-from simcore.scene import load_scene
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import wfcommon  # noqa: E402
+
+from simcore.analysis import scatmech_compare as scm  # noqa: E402
+from simcore.scene import load_scene  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
 case_name = sm.wildcards.scmcase
@@ -38,7 +42,5 @@ with open(sm.log[0], "w") as log:
     full, coarse = result["_images_full"], result["_images"]
     arrays = {f"full_{k}": v for k, v in full.items() if v is not None}
     arrays.update({f"grid_{k}": v for k, v in coarse.items() if v is not None})
-    out = Path(sm.output.images)
-    tmp = out.with_name(f".{out.stem}.tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    tmp.replace(out)
+    with wfcommon.atomic_output(sm.output.images) as tmp:
+        np.savez_compressed(tmp, **arrays)

@@ -20,12 +20,6 @@ import pandas as pd  # noqa: E402
 from simcore.analysis import scatmech_compare as scm  # noqa: E402
 
 
-def atomic_write_text(path, text):
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
 
 def f(x, d=4):
     return "" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
@@ -170,14 +164,10 @@ if "snakemake" in globals():
         results = [json.loads(Path(p).read_text()) for p in sm.input.jsons]
         table = pd.DataFrame([scm.table_row(r) for r in results])
         shadow = shadowing_rows(results)
-        out = Path(sm.output.csv)
-        tmp = out.with_name(f".{out.name}.tmp")
-        table.to_csv(tmp, index=False)
-        tmp.replace(out)
-        out = Path(sm.output.shadowing_csv)
-        tmp = out.with_name(f".{out.name}.tmp")
-        shadow.to_csv(tmp, index=False)
-        tmp.replace(out)
-        atomic_write_text(sm.output.md, markdown(table, shadow, results, sm.params.profile, dict(sm.params.settings)))
+        with wfcommon.atomic_output(sm.output.csv) as tmp:
+            table.to_csv(tmp, index=False)
+        with wfcommon.atomic_output(sm.output.shadowing_csv) as tmp:
+            shadow.to_csv(tmp, index=False)
+        wfcommon.write_text_atomic(sm.output.md, markdown(table, shadow, results, sm.params.profile, dict(sm.params.settings)))
         shadowing_figure(shadow, sm.output.shadowing_png)
         print(table.to_string(), file=log)
