@@ -18,6 +18,7 @@ from .errors import InputError
 FLAG_RANGES = {
     "--theta": "[0, 90) degrees", "--photons": "1..1e10", "--seed": "0..2^63-1", "--workers": "1..256",
     "--tolerance": "(0, 1)", "--max-interactions": "1..100000", "--grid-deg": "[0.1, 45]",
+    "--chunk-photons": "1..1e10",
 }
 
 
@@ -56,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--workers", type=_int, default=None, help="worker processes (default: all cores)")
     r.add_argument("--tolerance", type=float, default=None, help="skip polarisation if a pilot shows max DM below this")
     r.add_argument("--max-interactions", type=_int, default=256, help="bounce cap per photon (counted)")
+    r.add_argument("--chunk-photons", type=_int, default=None,
+                   help="photons per seeded chunk (default 65536; the random stream depends on it)")
+    r.add_argument("--batch-images", action="store_true",
+                   help="also write batches.npz: S0 images of the 8 independent batches (for intervals)")
 
     t = sub.add_parser("table", help="write the sensor of a run as a long CSV table")
     t.add_argument("dir", help="run directory (holds summary.json and sensor.exr)")
@@ -96,6 +101,8 @@ def _dispatch(args) -> int:
             theta_deg=args.theta, photons=args.photons, seed=args.seed, mueller=args.mueller,
             lower_sensor=args.lower_sensor, polarisation=args.polarisation, workers=args.workers,
             tolerance=args.tolerance, progress=sys.stderr.isatty(), max_interactions=args.max_interactions,
+            batch_images=args.batch_images,
+            **({"chunk_photons": args.chunk_photons} if args.chunk_photons is not None else {}),
         )
         opts.validate()
         summary = run_scene(scene, opts, args.out)

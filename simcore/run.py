@@ -25,7 +25,7 @@ from .scene import Scene
 from .sensor import brdf_images, exr_channels, write_exr
 from .surfaces.heightfield import HeightfieldSpec
 from .surfaces.stack import LayerStack
-from .tracer import TERMINAL, ChunkSums, TraceSetup, trace_chunk, warm_up
+from .tracer import TERMINAL, ChunkSums, SparseRows, TraceSetup, trace_chunk, warm_up
 
 CHUNK_PHOTONS = 1 << 16
 SUM_SLOTS = 8
@@ -45,6 +45,7 @@ class RunOptions:
     chunk_photons: int = CHUNK_PHOTONS
     progress: bool = False
     max_interactions: int = 256
+    batch_images: bool = False  # also write batches.npz: the S0 images of the SUM_SLOTS independent batches
 
     def validate(self):
         if isinstance(self.theta_deg, bool) or not isinstance(self.theta_deg, (int, float)) or not np.isfinite(self.theta_deg) or not 0.0 <= self.theta_deg < 90.0:
@@ -59,6 +60,8 @@ class RunOptions:
             raise InputError("--workers", f"{self.workers!r}", "1..256")
         if self.tolerance is not None and not (np.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0):
             raise InputError("--tolerance", f"{self.tolerance!r}", "(0, 1)")
+        if not isinstance(self.chunk_photons, (int, np.integer)) or not 1 <= self.chunk_photons <= MAX_PHOTONS:
+            raise InputError("--chunk-photons", f"{self.chunk_photons!r}", f"1..{MAX_PHOTONS:g}")
         if not 1 <= self.max_interactions <= 100000:
             raise InputError("max_interactions", f"{self.max_interactions!r}", "1..100000")
 
@@ -125,8 +128,12 @@ def _trace_slot(args, total: ChunkSums | None = None):
     return slot, total
 
 
-def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: int, chunk: int, progress: bool, stack=None):
+def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: int, chunk: int, progress: bool, stack=None,
+                  keep_batches: bool = False):
     """Trace ``photons`` photons and return their :class:`ChunkSums`.
+
+    With ``keep_batches`` the returned sums carry ``batches``: :func:`batch_s0` of every non-empty
+    slot, in slot order.
 
     The stack (built from the heightfield ``specs`` unless given) gets its Embree scene and
     the compiled kernels are loaded once here (:func:`~simcore.tracer.warm_up`, timed as
@@ -144,6 +151,7 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     setup_s = time.perf_counter() - t_setup
     bar = _progress_bar(photons, progress)
     results = {}
+    batches = {}
     sums = ChunkSums()
     if workers == 1:
         # one accumulator serves every slot in turn; slots are added in order, as below
@@ -153,6 +161,8 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
             slot_sums.reset()
             _trace_slot(task, slot_sums)
             sums.add(slot_sums)
+            if keep_batches:
+                batches[task[0]] = batch_s0(slot_sums)
             if bar is not None:
                 bar.update(sum(n for _, n in task[1]))
     else:
@@ -176,8 +186,29 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     _WORKER.clear()  # do not keep the stack (and its Embree scene) alive after the run
     for s in sorted(results):
         sums.add(results[s])
+        if keep_batches:
+            batches[s] = batch_s0(results[s])
     sums.setup_s = setup_s
+    sums.batches = [batches[s] for s in sorted(batches)]
     return sums
+
+
+def batch_s0(slot_sums: ChunkSums):
+    """One slot's upper-sensor S0 sums, both bounce orders: ``(n_hit, pol (R, R, K) | None,
+    nonpol (R, R, K) | None)`` (un-normalised weight sums; K = traced channels).
+
+    A slot (the chunks ``c`` with ``c mod SUM_SLOTS == slot``) draws its own random streams, so the
+    slots of a run are independent batches: the input of the per-cell standard errors of
+    :mod:`simcore.analysis.intervals` (docs/statistics.md)."""
+
+    def dense(val):
+        return val.to_dense() if isinstance(val, SparseRows) else val
+
+    pol = slot_sums.pol.get("up")
+    nonpol = slot_sums.nonpol.get("up")
+    pol_s0 = None if pol is None else dense(pol)[..., 0, 0].sum(axis=0)
+    nonpol_s0 = None if nonpol is None else dense(nonpol).sum(axis=0)
+    return int(slot_sums.counters["hit"]), pol_s0, nonpol_s0
 
 
 def _progress_bar(total, enabled):
@@ -246,7 +277,8 @@ def run_scene(scene: Scene, opts: RunOptions, out_dir=None, plan: Plan | None = 
     setup = trace_setup(scene, plan, opts)
     workers = opts.workers or os.cpu_count() or 1
     t_trace = time.perf_counter()
-    sums = trace_photons(specs, setup, opts.photons, opts.seed, workers, opts.chunk_photons, opts.progress, stack)
+    sums = trace_photons(specs, setup, opts.photons, opts.seed, workers, opts.chunk_photons, opts.progress, stack,
+                         keep_batches=opts.batch_images)
     trace_s = time.perf_counter() - t_trace
     check_counters(sums.counters)
     n_hit = sums.counters["hit"]
@@ -288,11 +320,34 @@ def run_scene(scene: Scene, opts: RunOptions, out_dir=None, plan: Plan | None = 
         # summary.json marks a finished run: remove an older one first, write it last
         (out / "summary.json").unlink(missing_ok=True)
         write_exr(out / "sensor.exr", exr_channels(images, plan.wavelengths_nm))
+        if opts.batch_images:
+            write_batches(out / "batches.npz", sums.batches, scene.sensor.resolution, len(plan.wavelengths_nm))
     summary["timing"]["total_s"] = time.perf_counter() - t_total
     if out is not None:
         write_json(out / "summary.json", summary)
     summary["_images"] = images
     return summary
+
+
+def write_batches(path, batches, resolution: int, n_wavelengths: int):
+    """``batches.npz``: per batch the S0 BRDF images (upper sensor, all orders) and N_hit.
+
+    Arrays ``pol``, ``nonpol``: ``(B, R, R, K)`` float32, each batch normalised like
+    ``sensor.exr`` (weight sum / (N_hit,b * pixel area)), a collapsed traced channel broadcast
+    to the K wavelengths; ``n_hit``: ``(B,)``.  The N_hit-weighted mean of the batches is the
+    run's own image (to float32 rounding).
+    """
+    n_hit = np.array([b[0] for b in batches], np.int64)
+    arrays = {"n_hit": n_hit}
+    area = (2.0 / resolution) ** 2
+    for i, mode in ((1, "pol"), (2, "nonpol")):
+        if batches and batches[0][i] is not None:
+            imgs = np.stack([b[i] / (max(n, 1) * area) for n, b in zip(n_hit, batches)])
+            arrays[mode] = np.broadcast_to(imgs, imgs.shape[:3] + (n_wavelengths,)).astype(np.float32)
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
 
 
 def write_json(path, data):
