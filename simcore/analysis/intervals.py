@@ -309,8 +309,9 @@ def _jackknife_se(theta_del: np.ndarray) -> np.ndarray:
     """``sqrt((B-1)/B sum_b (theta_(-b) - mean_b theta_(-b))^2)`` over axis 0."""
     b = theta_del.shape[0]
     shifted = theta_del - theta_del[0]  # exactly 0 when all delete-one values agree
-    dev = shifted - shifted.mean(axis=0)
-    return np.sqrt((b - 1) / b * np.sum(dev * dev, axis=0))
+    s1 = shifted.sum(axis=0)
+    s2 = np.einsum("b...,b...->...", shifted, shifted)
+    return np.sqrt((b - 1) / b * np.clip(s2 - s1 * s1 / b, 0.0, None))
 
 
 def dm_estimate(pol, nonpol, n_hit) -> DMEstimate:
@@ -336,11 +337,12 @@ def dm_estimate(pol, nonpol, n_hit) -> DMEstimate:
         raise ValueError(f"n_hit must hold {b} finite positive hit counts, got shape {n.shape}")
     # wavelength-outermost memory: the wavelength mean and maximum of the (B, C, K) delete-one
     # maps then combine whole slabs instead of reducing many short rows (much faster for small K)
-    pol, nonpol = (np.moveaxis(np.ascontiguousarray(np.moveaxis(x, -1, 0)), 0, -1) for x in (pol, nonpol))
+    pol_t, non_t = (np.ascontiguousarray(np.moveaxis(x, -1, 0)) for x in (pol, nonpol))  # (K, B, C)
+    pol, nonpol = np.moveaxis(pol_t, 0, -1), np.moveaxis(non_t, 0, -1)  # (B, C, K) views
     total = n.sum()
     n3 = n[:, None, None]
-    f_pol = np.tensordot(n / total, pol, axes=1)
-    f_non = np.tensordot(n / total, nonpol, axes=1)
+    f_pol = ((n / total) @ pol_t).T
+    f_non = ((n / total) @ non_t).T
     # delete-one sums N_(-b) f_(-b); DM is a ratio, so the factor 1 / (N - n_b) is left out
     pol_del = total * f_pol - n3 * pol
     non_del = total * f_non - n3 * nonpol
