@@ -15,6 +15,7 @@ min_version("9.0")
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/simulate.smk"
+include: "workflow/rules/allocate.smk"
 include: "workflow/rules/heitz.smk"
 include: "workflow/rules/analysis.smk"
 include: "workflow/rules/summary.smk"

@@ -1,14 +1,55 @@
 #!/usr/bin/env bash
 # Set up (if needed) and run the whole campaign on its default profile into the report:
-# reports/report.html (Snakemake's HTML report) and reports/*.md (the summary tables).
+# reports/report.html (Snakemake's HTML report), reports/*.md|csv (the tables) and
+# reports/provenance.json (commit, profile, wall times, date, cores).
+# The campaign part (simulations 1-16 through to the summary, target `campaign_summary`) runs
+# first and is timed on its own; then everything else of the default target.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-${PYTHON:-python3} -m snakemake --cores "${CORES:-2}" "$@"
+PY=${PYTHON:-python3}
+CORES=${CORES:-2}
+started=$(date -u +%Y-%m-%dT%H:%M:%SZ)
+t0=$(date +%s)
+$PY -m snakemake campaign_summary --cores "$CORES" "$@"
+t1=$(date +%s)
+$PY -m snakemake --cores "$CORES" "$@"
+t2=$(date +%s)
 mkdir -p reports
-${PYTHON:-python3} -m snakemake --cores "${CORES:-2}" --report reports/report.html "$@"
-for table in results/summary/summary.md results/heitz/heitz_comparison.md results/scatmech/scatmech_comparison.md \
-             results/accuracy/accuracy_summary.md results/accuracy/planner_decisions.md \
-             results/accuracy/skip_savings.md; do
+$PY -m snakemake --cores "$CORES" --report reports/report.html "$@"
+OUTDIR=$($PY - "$@" <<'PYEOF'
+import sys, yaml
+profile, outdir = "default", None
+args = sys.argv[1:]
+for i, a in enumerate(args):
+    for tok in args[i + 1:] if a == "--config" else []:
+        if tok.startswith("-"):
+            break
+        key, _, val = tok.partition("=")
+        if key == "profile":
+            profile = val
+        if key == "outdir":
+            outdir = val
+print(outdir or yaml.safe_load(open(f"configs/campaign/{profile}.yaml"))["outdir"])
+PYEOF
+)
+for table in "$OUTDIR"/summary/summary.md "$OUTDIR"/summary/summary_by_angle.csv "$OUTDIR"/summary/verdict.csv \
+             "$OUTDIR"/summary/status_counts.json "$OUTDIR"/summary/stability.md "$OUTDIR"/heitz/heitz_comparison.md "$OUTDIR"/scatmech/scatmech_comparison.md \
+             "$OUTDIR"/accuracy/accuracy_summary.md "$OUTDIR"/accuracy/planner_decisions.md "$OUTDIR"/accuracy/skip_savings.md; do
   if [ -f "$table" ]; then cp "$table" reports/; fi
 done
+for fig in summary.png threshold_dependence.png cost.png; do
+  if [ -f "$OUTDIR/summary/$fig" ]; then cp "$OUTDIR/summary/$fig" reports/; fi
+done
+$PY - "$started" "$((t1 - t0))" "$((t2 - t0))" "$CORES" "$OUTDIR" "$*" <<'PYEOF'
+import json, os, subprocess, sys
+started, campaign_s, all_s, cores, outdir, args = sys.argv[1:7]
+commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip())
+cfg = json.load(open(os.path.join(outdir, "summary", "status_counts.json"))) if os.path.exists(os.path.join(outdir, "summary", "status_counts.json")) else None
+prov = {"commit": commit, "uncommitted_changes": dirty, "profile_args": args or "(default profile)", "outdir": outdir,
+        "started_utc": started, "wall_s": {"campaign_summary": int(campaign_s), "default_target": int(all_s)},
+        "cores": int(cores), "machine_cores": os.cpu_count(), "status_counts": cfg}
+json.dump(prov, open("reports/provenance.json", "w"), indent=1)
+print(json.dumps(prov, indent=1))
+PYEOF

@@ -42,8 +42,9 @@ def test_profiles_validate(name):
     "path, value, words",
     [
         (("simulate", "photons_per_chunk"), 0, ["photons_per_chunk", "minimum"]),
-        (("simulate", "chunks"), 1, ["chunks", "minimum"]),
-        (("analysis", "grid"), "64", ["grid", "integer"]),
+        (("targets", "initial_chunks"), 0, ["initial_chunks", "minimum"]),
+        (("targets", "rel_half_width"), 0, ["rel_half_width"]),
+        (("analysis", "map_grid"), "64", ["map_grid", "integer"]),
         (("campaign", "sims"), {"sim01": [95]}, ["95", "maximum"]),
     ],
 )
@@ -79,7 +80,7 @@ def _snakemake(*args, timeout=120):
 
 @pytest.mark.skipif(SNAKEMAKE is None, reason="snakemake not installed")
 def test_workflow_reports_bad_config_clearly():
-    proc = _snakemake("--config", "profile=smoke", "simulate={photons_per_chunk: 0, chunks: 2}")
+    proc = _snakemake("--config", "profile=smoke", "simulate={photons_per_chunk: 0}")
     assert proc.returncode != 0
     text = proc.stdout + proc.stderr
     assert "bad config" in text and "simulate.photons_per_chunk" in text and "minimum" in text
@@ -288,14 +289,21 @@ def test_projected_lobe_statistics():
     assert "proj_mask_0.05" in maps
 
 
-def test_trend_pair_verdicts_respect_noise():
+def test_trend_verdicts_compare_intervals():
     import summary
 
-    adm = {"a": 0.10, "b": 0.05, "c": 0.20}
-    sig = {"a": True, "b": False, "c": False}
-    assert summary._pair("a", "b", adm, sig) == "yes"  # b's signal <= 5 % < 10 %
-    assert summary._pair("a", "c", adm, sig) == "inconclusive"  # c may be noise
-    assert summary._pair("b", "a", adm, sig) == "no"
+    assert summary._greater((0.10, 0.09, 0.11), (0.05, 0.04, 0.06)) == "yes"
+    assert summary._greater((0.10, 0.05, 0.15), (0.08, 0.07, 0.09)) == "inconclusive"  # overlapping
+    assert summary._greater((0.05, 0.04, 0.06), (0.10, 0.09, 0.11)) == "no"
     assert summary._combine(["yes", "inconclusive"]) == "yes"
     assert summary._combine(["inconclusive"]) == "inconclusive"
     assert summary._combine(["yes", "no"]) == "no"
+
+
+def test_verdict_on_the_paper_is_judged_by_the_interval():
+    import summary
+
+    assert summary.verdict(0.23, 0.10, 0.14) == "lower"
+    assert summary.verdict(0.05, 0.06, 0.08) == "higher"
+    assert summary.verdict(0.07, 0.06, 0.08) == "agrees"
+    assert summary.verdict(float("nan"), 0.06, 0.08) == ""

@@ -8,8 +8,8 @@ profile: default
 description: campaign at reduced photon counts, Heitz comparison with SE < 0.002 (about 1 h on 2 cores)
 outdir: results
 simulate:
-  photons_per_chunk: 750000
-  chunks: 2
+  photons_per_chunk: 524288   # one simulate job: 8 independent batches of chunk_photons
+  chunk_photons: 65536
   max_interactions: 256
 mesh:
   resolution: null        # null: each scene's own meshes (resolve every layer's roughness)
@@ -35,11 +35,24 @@ campaign:
     sim15: [10, 40, 60, 80]
     sim16: [10, 40, 60, 80]
 analysis:
-  grid: 32            # headline analysis grid (cells per edge over the projected disk)
-  extra_grids: [64]     # the same statistics on these grids (grid dependence)
+  cells:              # the headline analysis cells: theta_o bands x phi_o sectors of comparable solid angle
+    dtheta_deg: 5.0
+    min_band_width_px: 2.0
+    min_pixels: 4
+  map_grid: 32         # Cartesian grid of the maps and figures
+  extra_grids: [32, 64]   # Cartesian grids whose intervals are reported beside (grid dependence)
   thresholds: [0.01, 0.05, 0.10]
+  curve_thresholds: [0.005, 0.01, 0.02, 0.05, 0.10, 0.20]
   headline: 0.05
-  significance_ratio: 3.0
+targets:              # what counts as an answer (docs/statistics.md)
+  confidence: 0.95
+  rel_half_width: 0.2     # resolved: the interval lies within +-20 % of the value
+  decision_level: 0.01    # bounded: the interval's upper end is below 1 %
+  margin: 1.3             # factor on the predicted photons still needed
+  initial_chunks: 2
+  max_chunks: 16
+  rounds: 3
+  round_photons: 100000000     # ~1400 CPU-s at ~70 k photons/s: ~12 min of the 2 cores
 heitz:
   photons_per_chunk: 50000
   chunks: 4

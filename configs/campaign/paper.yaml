@@ -6,8 +6,8 @@ profile: paper
 description: paper-scale campaign for a SLURM cluster
 outdir: results/paper
 simulate:
-  photons_per_chunk: 5000000
-  chunks: 20
+  photons_per_chunk: 4194304   # one simulate job: 8 independent batches of chunk_photons
+  chunk_photons: 65536
   max_interactions: 1024
 mesh:
   resolution: null
@@ -33,11 +33,24 @@ campaign:
     sim15: [10, 40, 60, 80]
     sim16: [10, 40, 60, 80]
 analysis:
-  grid: 64            # headline analysis grid (cells per edge over the projected disk)
-  extra_grids: [32, 128]     # the same statistics on these grids (grid dependence)
+  cells:              # the headline analysis cells: theta_o bands x phi_o sectors of comparable solid angle
+    dtheta_deg: 2.5
+    min_band_width_px: 2.0
+    min_pixels: 4
+  map_grid: 64         # Cartesian grid of the maps and figures
+  extra_grids: [32, 64, 128]   # Cartesian grids whose intervals are reported beside (grid dependence)
   thresholds: [0.01, 0.05, 0.10]
+  curve_thresholds: [0.005, 0.01, 0.02, 0.05, 0.10, 0.20]
   headline: 0.05
-  significance_ratio: 3.0
+targets:              # what counts as an answer (docs/statistics.md)
+  confidence: 0.95
+  rel_half_width: 0.2     # resolved: the interval lies within +-20 % of the value
+  decision_level: 0.01    # bounded: the interval's upper end is below 1 %
+  margin: 1.3             # factor on the predicted photons still needed
+  initial_chunks: 4
+  max_chunks: 64
+  rounds: 4
+  round_photons: 20000000000
 heitz:
   photons_per_chunk: 1000000
   chunks: 10

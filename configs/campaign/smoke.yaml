@@ -4,8 +4,8 @@ profile: smoke
 description: plumbing check - every rule, tiny photon counts, coarse meshes
 outdir: results/smoke
 simulate:
-  photons_per_chunk: 4000
-  chunks: 2
+  photons_per_chunk: 16384   # one simulate job: 8 independent batches of chunk_photons
+  chunk_photons: 2048
   max_interactions: 256
 mesh:
   resolution: 64
@@ -14,16 +14,41 @@ sensor:
   resolution: 64
 campaign:
   sims:
-    sim01: [60]
-    sim05: [60]
-    sim06: [60]
-    sim07: [60]
+    sim01: [50, 56, 60, 65]
+    sim02: [50, 56, 60, 65]
+    sim03: [50, 56, 60, 65]
+    sim04: [50, 56, 60, 65]
+    sim05: [10, 40, 60, 80]
+    sim06: [10, 40, 60, 80]
+    sim07: [10, 40, 60, 80]
+    sim08: [10, 40, 60, 80]
+    sim09: [10, 40, 60, 80]
+    sim10: [10, 40, 60, 80]
+    sim11: [10, 40, 60, 80]
+    sim12: [10, 40, 60, 80]
+    sim13: [10, 40, 60, 80]
+    sim14: [10, 40, 60, 80]
+    sim15: [10, 40, 60, 80]
+    sim16: [10, 40, 60, 80]
 analysis:
-  grid: 16            # headline analysis grid (cells per edge over the projected disk)
-  extra_grids: [32]     # the same statistics on these grids (grid dependence)
+  cells:              # the headline analysis cells: theta_o bands x phi_o sectors of comparable solid angle
+    dtheta_deg: 10.0
+    min_band_width_px: 2.0
+    min_pixels: 4
+  map_grid: 16         # Cartesian grid of the maps and figures
+  extra_grids: [16, 32]   # Cartesian grids whose intervals are reported beside (grid dependence)
   thresholds: [0.01, 0.05, 0.10]
+  curve_thresholds: [0.005, 0.01, 0.02, 0.05, 0.10, 0.20]
   headline: 0.05
-  significance_ratio: 3.0
+targets:              # what counts as an answer (docs/statistics.md)
+  confidence: 0.95
+  rel_half_width: 0.2     # resolved: the interval lies within +-20 % of the value
+  decision_level: 0.01    # bounded: the interval's upper end is below 1 %
+  margin: 1.3             # factor on the predicted photons still needed
+  initial_chunks: 2
+  max_chunks: 4
+  rounds: 2
+  round_photons: 1000000
 heitz:
   photons_per_chunk: 3000
   chunks: 2

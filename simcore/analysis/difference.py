@@ -133,9 +133,11 @@ def _threshold_stats(f_mask, adm, mdm, valid, noise, thresholds, significance_ra
             entry["noise_unpaired_mdm"] = masked_max(noise["unpaired"][1], mask)[0]
             for q in ("adm", "mdm"):
                 floor = entry[f"noise_paired_{q}"]
-                ratio = entry[f"max_{q}"] / floor if floor and floor > 0 else float("inf")
+                value = entry[f"max_{q}"]
+                # a floor of exactly 0 with a maximum of 0 is no evidence of anything (not "infinitely significant")
+                ratio = value / floor if floor and floor > 0 else (float("inf") if value > 0 else 0.0)
                 entry[f"ratio_{q}"] = float(ratio)
-                entry[f"significant_{q}"] = bool(ratio >= significance_ratio) if np.isfinite(entry[f"max_{q}"]) else False
+                entry[f"significant_{q}"] = bool(np.isfinite(value) and value > 0 and ratio >= significance_ratio)
         out[f"{t:g}"] = entry
     return out
 

@@ -64,7 +64,7 @@ rule accuracy_report:
         csv=f"{OUT}/accuracy/accuracy_summary.csv",
         md=f"{OUT}/accuracy/accuracy_summary.md",
     params:
-        campaign_photons=int(SIM["photons_per_chunk"]) * int(SIM["chunks"]),
+        campaign_photons=int(SIM["photons_per_chunk"]) * int(TARGETS["initial_chunks"]),
     conda:
         "../envs/simcore.yaml"
     log:

@@ -2,22 +2,28 @@
 
 
 rule difference:
-    """DM/ADM/MDM on the analysis grid, thresholds, noise floors (simcore/analysis/difference.py)."""
+    """Intervals of the max ADM/MDM on the analysis cells from the batches (simcore/analysis/answer.py),
+    and the maps, lobe geometry and single-scattering check on the map grid (simcore/analysis/difference.py)."""
     input:
         summary=f"{OUT}/merged/campaign/{{scene}}/theta{{theta}}/summary.json",
         exr=f"{OUT}/merged/campaign/{{scene}}/theta{{theta}}/sensor.exr",
         halves=f"{OUT}/merged/campaign/{{scene}}/theta{{theta}}/halves.npz",
+        batches=final_batches,
     output:
         stats=f"{OUT}/difference/{{scene}}/theta{{theta}}/stats.json",
         maps=f"{OUT}/difference/{{scene}}/theta{{theta}}/maps.npz",
     params:
-        grid=ANALYSIS["grid"],
+        map_grid=ANALYSIS["map_grid"],
         extra_grids=ANALYSIS.get("extra_grids", []),
+        cells=ANALYSIS["cells"],
         thresholds=ANALYSIS["thresholds"],
-        significance_ratio=ANALYSIS.get("significance_ratio", 3.0),
+        curve_thresholds=ANALYSIS["curve_thresholds"],
+        headline=ANALYSIS["headline"],
+        targets=TARGETS,
+        n_angles=lambda wc: len(CAMPAIGN[wc.scene]),
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=3000,
         runtime=10,
     conda:
         "../envs/simcore.yaml"

@@ -70,18 +70,24 @@ def _config_error(field, message):
 
 OUT = config["outdir"].rstrip("/")
 SIM = config["simulate"]
+TARGETS = config["targets"]
 HEITZ = config["heitz"]
 ANALYSIS = config["analysis"]
 SENSOR_RES = int(config["sensor"]["resolution"])
-if SENSOR_RES % int(ANALYSIS["grid"]):
-    _config_error("analysis.grid", f"{ANALYSIS['grid']} does not divide sensor.resolution {SENSOR_RES}")
-for _g in ANALYSIS.get("extra_grids", []):
+for _g in [ANALYSIS["map_grid"]] + list(ANALYSIS.get("extra_grids", [])):
     if SENSOR_RES % int(_g):
-        _config_error("analysis.extra_grids", f"{_g} does not divide sensor.resolution {SENSOR_RES}")
+        _config_error("analysis.extra_grids" if _g != ANALYSIS["map_grid"] else "analysis.map_grid",
+                      f"{_g} does not divide sensor.resolution {SENSOR_RES}")
 if ANALYSIS["headline"] not in ANALYSIS["thresholds"]:
     _config_error("analysis.headline", f"{ANALYSIS['headline']} is not one of analysis.thresholds {ANALYSIS['thresholds']}")
 if HEITZ["main_mesh_factor"] not in HEITZ["mesh_factors"]:
     _config_error("heitz.main_mesh_factor", f"{HEITZ['main_mesh_factor']} is not one of heitz.mesh_factors {HEITZ['mesh_factors']}")
+if int(SIM["photons_per_chunk"]) % (8 * int(SIM["chunk_photons"])):
+    _config_error("simulate.photons_per_chunk",
+                  f"{SIM['photons_per_chunk']} is not a multiple of 8 x simulate.chunk_photons ({8 * int(SIM['chunk_photons'])}): "
+                  "the 8 batches of a chunk would be unequal")
+if TARGETS["max_chunks"] < TARGETS["initial_chunks"]:
+    _config_error("targets.max_chunks", f"{TARGETS['max_chunks']} < targets.initial_chunks {TARGETS['initial_chunks']}")
 
 CAMPAIGN = {sim: [wfcommon.theta_label(t) for t in angles] for sim, angles in config["campaign"]["sims"].items()}
 HEITZ_ENTRIES = wfcommon.heitz_entries()
@@ -117,7 +123,8 @@ def merged_dir(mesh, scene, theta):
 
 
 def n_chunks(mesh):
-    return int(SIM["chunks"] if mesh == "campaign" else HEITZ["chunks"])
+    """Chunks of a Heitz-variant entry (campaign entries: :func:`final_chunks`)."""
+    return int(HEITZ["chunks"])
 
 
 def photons_per_chunk(mesh):
@@ -143,15 +150,15 @@ def derived_scene(scene, mesh):
 
 
 # -------------------------------------------------------------------- resources
-def sim_mem_mb(wildcards, attempt):
+def sim_mem_mb(wildcards, attempt, mesh=None):
     res = config["resources"]
-    verts = sum(int(r) ** 2 for r in derived_scene(wildcards.scene, wildcards.mesh)["mesh"]["resolution"])
+    verts = sum(int(r) ** 2 for r in derived_scene(wildcards.scene, mesh or wildcards.mesh)["mesh"]["resolution"])
     return int((res.get("base_mem_mb", 1000) + res.get("mem_mb_per_mvertex", 700) * verts / 1e6) * attempt)
 
 
-def sim_runtime_min(wildcards, attempt):
+def sim_runtime_min(wildcards, attempt, mesh=None):
     res = config["resources"]
-    minutes = res.get("fixed_runtime_min", 5) + photons_per_chunk(wildcards.mesh) / res.get("photons_per_second", 3000) / 60.0
+    minutes = res.get("fixed_runtime_min", 5) + photons_per_chunk(mesh or wildcards.mesh) / res.get("photons_per_second", 3000) / 60.0
     return int(minutes * attempt) + 1
 
 
@@ -169,9 +176,56 @@ def heitz_outputs():
     ]
 
 
+# -------------------------------------------------------------------- adaptive rounds
+# Round 1 runs targets.initial_chunks chunks of every entry; after round r the checkpoint
+# `allocate` (round r) reads every entry's interval and gives each unanswered entry the chunks it
+# is predicted to need (up to targets.max_chunks).  A chunk's seed depends on (scene, theta,
+# chunk index) only, so the same chunks give the same numbers whichever round scheduled them.
+ROUNDS = int(TARGETS["rounds"])
+
+
+def entry_key(scene, theta):
+    return f"{scene}/theta{theta}"
+
+
+def chunks_through(scene, theta, round_):
+    """Chunks an entry has after simulation round ``round_`` (1-based)."""
+    if int(round_) <= 1:
+        return int(TARGETS["initial_chunks"])
+    path = checkpoints.allocate.get(round=str(int(round_) - 1)).output[0]
+    return int(wfcommon.read_json(path)[entry_key(scene, theta)]["next_chunks"])
+
+
+def final_chunks(scene, theta):
+    return chunks_through(scene, theta, ROUNDS)
+
+
+def campaign_chunk_dirs(scene, theta, n):
+    return [run_dir("campaign", scene, theta, c) for c in range(int(n))]
+
+
+def estimate_path(scene, theta, n):
+    return f"{OUT}/estimates/{scene}/theta{theta}/chunks{int(n)}.json"
+
+
+def round_estimates(round_):
+    """The interval estimate of every entry after simulation round ``round_``."""
+    return [estimate_path(s, t, chunks_through(s, t, round_)) for s, t in campaign_pairs()]
+
+
+def round_files():
+    return [f"{OUT}/rounds/round{r}.json" for r in range(1, ROUNDS)]
+
+
 def chunk_inputs(wildcards):
-    dirs = [run_dir(wildcards.mesh, wildcards.scene, wildcards.theta, c) for c in range(n_chunks(wildcards.mesh))]
+    n = final_chunks(wildcards.scene, wildcards.theta) if wildcards.mesh == "campaign" else n_chunks(wildcards.mesh)
+    dirs = [run_dir(wildcards.mesh, wildcards.scene, wildcards.theta, c) for c in range(n)]
     return {"summaries": [f"{d}/summary.json" for d in dirs], "exrs": [f"{d}/sensor.exr" for d in dirs]}
+
+
+def final_batches(wildcards):
+    dirs = campaign_chunk_dirs(wildcards.scene, wildcards.theta, final_chunks(wildcards.scene, wildcards.theta))
+    return [f"{d}/batches.npz" for d in dirs]
 
 
 def heitz_chunks(wildcards=None):
@@ -208,8 +262,11 @@ def summary_outputs():
         return []
     return [
         f"{OUT}/summary/summary_by_angle.csv",
-        f"{OUT}/summary/summary_by_sim.csv",
+        f"{OUT}/summary/verdict.csv",
         f"{OUT}/summary/trends.csv",
         f"{OUT}/summary/summary.md",
         f"{OUT}/summary/summary.png",
+        f"{OUT}/summary/threshold_dependence.png",
+        f"{OUT}/summary/cost.png",
+        f"{OUT}/summary/stability.md",
     ]

@@ -26,13 +26,47 @@ rule scene:
         "../scripts/make_scene.py"
 
 
+rule simulate_campaign:
+    """One campaign chunk: `simcore run` with a seed derived from (scene, theta, chunk) and the
+    images of its 8 independent batches (batches.npz, the input of every interval)."""
+    input:
+        scene=f"{OUT}/scenes/campaign/{{scene}}.yaml",
+    output:
+        summary=f"{OUT}/runs/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}/summary.json",
+        exr=f"{OUT}/runs/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}/sensor.exr",
+        batches=f"{OUT}/runs/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}/batches.npz",
+    params:
+        theta_deg=lambda wc: repr(wfcommon.theta_degrees(wc.theta)),
+        photons=SIM["photons_per_chunk"],
+        chunk_photons=SIM["chunk_photons"],
+        seed=lambda wc: wfcommon.chunk_seed(wc.scene, wc.theta, int(wc.chunk)),
+        max_interactions=SIM.get("max_interactions", 256),
+    threads: 1
+    resources:
+        mem_mb=lambda wc, attempt: sim_mem_mb(wc, attempt, "campaign"),
+        runtime=lambda wc, attempt: sim_runtime_min(wc, attempt, "campaign"),
+    conda:
+        "../envs/simcore.yaml"
+    log:
+        f"{OUT}/logs/simulate/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}.log",
+    benchmark:
+        f"{OUT}/benchmarks/simulate/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}.tsv"
+    shell:
+        "simcore run {input.scene} --theta {params.theta_deg} --photons {params.photons}"
+        " --chunk-photons {params.chunk_photons} --batch-images"
+        " --seed {params.seed} --max-interactions {params.max_interactions}"
+        " --workers 1 --out $(dirname {output.summary}) > {log} 2>&1"
+
+
 rule simulate:
-    """One chunk: `simcore run` with a seed derived from (scene, theta, chunk)."""
+    """One chunk of a Heitz mesh variant: `simcore run` with a seed derived from (scene, theta, chunk)."""
     input:
         scene=f"{OUT}/scenes/{{mesh}}/{{scene}}.yaml",
     output:
         summary=f"{OUT}/runs/{{mesh}}/{{scene}}/theta{{theta}}/chunk{{chunk}}/summary.json",
         exr=f"{OUT}/runs/{{mesh}}/{{scene}}/theta{{theta}}/chunk{{chunk}}/sensor.exr",
+    wildcard_constraints:
+        mesh=r"f[0-9.]+",
     params:
         theta_deg=lambda wc: repr(wfcommon.theta_degrees(wc.theta)),
         photons=lambda wc: photons_per_chunk(wc.mesh),

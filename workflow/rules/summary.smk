@@ -3,9 +3,10 @@
 
 
 rule summary:
-    """Our max ADM/MDM with noise floors vs the paper, and the computed trends."""
+    """Every entry's answer with its interval, the verdict on the paper, threshold curves, cost, trends."""
     input:
         stats=[s for sim in CAMPAIGN for s in difference_stats(sim)],
+        rounds=round_files(),
         paper="reference_data/paper_table34.csv",
         scenes=[f"configs/scenes/{sim}.yaml" for sim in CAMPAIGN],
     output:
@@ -13,13 +14,13 @@ rule summary:
             f"{OUT}/summary/summary_by_angle.csv",
             caption="../report/summary_table.rst",
             category="0. Summary",
-            labels={"table": "per simulation and angle"},
+            labels={"table": "every entry"},
         ),
-        by_sim=report(
-            f"{OUT}/summary/summary_by_sim.csv",
-            caption="../report/summary_table.rst",
+        verdict=report(
+            f"{OUT}/summary/verdict.csv",
+            caption="../report/verdict.rst",
             category="0. Summary",
-            labels={"table": "per simulation"},
+            labels={"table": "verdict on the paper"},
         ),
         trends=report(
             f"{OUT}/summary/trends.csv",
@@ -27,6 +28,7 @@ rule summary:
             category="0. Summary",
             labels={"table": "trends of SPEC 6"},
         ),
+        counts=f"{OUT}/summary/status_counts.json",
         md=f"{OUT}/summary/summary.md",
         figure=report(
             f"{OUT}/summary/summary.png",
@@ -34,14 +36,35 @@ rule summary:
             category="0. Summary",
             labels={"table": "figure: ours vs paper"},
         ),
+        thresholds=report(
+            f"{OUT}/summary/threshold_dependence.png",
+            caption="../report/threshold_dependence.rst",
+            category="0. Summary",
+            labels={"table": "figure: threshold dependence"},
+        ),
+        cost=report(
+            f"{OUT}/summary/cost.png",
+            caption="../report/cost.rst",
+            category="0. Summary",
+            labels={"table": "figure: what each answer cost"},
+        ),
     params:
         headline=ANALYSIS["headline"],
         thresholds=ANALYSIS["thresholds"],
+        curve_thresholds=ANALYSIS["curve_thresholds"],
+        cells=ANALYSIS["cells"],
+        targets=TARGETS,
         profile=config["profile"],
-        photons=lambda wc: SIM["photons_per_chunk"] * SIM["chunks"],
     conda:
         "../envs/simcore.yaml"
     log:
         f"{OUT}/logs/summary.log",
     script:
         "../scripts/summary.py"
+
+
+rule campaign_summary:
+    """Target: the campaign part (simulations through to the summary), without the validations."""
+    input:
+        rules.summary.output,
+        rules.stability.output,

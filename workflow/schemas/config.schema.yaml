@@ -4,7 +4,7 @@ description: >
   any --config values). Validated at workflow start by snakemake.utils.validate.
 type: object
 additionalProperties: false
-required: [profile, outdir, simulate, mesh, sensor, campaign, analysis, heitz, resources, render]
+required: [profile, outdir, simulate, mesh, sensor, campaign, analysis, targets, heitz, resources, render]
 properties:
   profile:
     type: string
@@ -19,23 +19,24 @@ properties:
   simulate:
     type: object
     additionalProperties: false
-    required: [photons_per_chunk, chunks]
+    required: [photons_per_chunk, chunk_photons]
     properties:
       photons_per_chunk:
         type: integer
+        minimum: 8
+        maximum: 10000000000
+        description: photons launched by one campaign simulate job (one chunk); a multiple of 8 x chunk_photons
+      chunk_photons:
+        type: integer
         minimum: 1
         maximum: 10000000000
-        description: photons launched by one simulate job (one chunk)
-      chunks:
-        type: integer
-        minimum: 2
-        maximum: 10000
-        description: independent simulate jobs (seeds) per simulation and angle; >= 2 for the noise floor
+        description: photons per seeded sub-chunk of a run; a chunk's 8 batches are its sub-chunks modulo 8
       max_interactions:
         type: integer
         minimum: 1
         maximum: 100000
         default: 256
+        description: bounce cap per photon (counted as bounce_capped)
   mesh:
     type: object
     additionalProperties: false
@@ -86,13 +87,36 @@ properties:
   analysis:
     type: object
     additionalProperties: false
-    required: [grid, thresholds, headline]
+    required: [cells, map_grid, thresholds, curve_thresholds, headline]
     properties:
-      grid:
+      cells:
+        type: object
+        additionalProperties: false
+        description: the headline analysis cells, theta_o bands x phi_o sectors (docs/statistics.md)
+        properties:
+          dtheta_deg:
+            type: number
+            minimum: 0.5
+            maximum: 30
+            default: 5.0
+            description: band width in theta_o, degrees; sectors are as wide in arc
+          min_band_width_px:
+            type: number
+            minimum: 0.5
+            maximum: 16
+            default: 2.0
+            description: bands narrower than this (radial sensor pixels) join the grazing band at the horizon
+          min_pixels:
+            type: integer
+            minimum: 1
+            maximum: 1000
+            default: 4
+            description: cells with fewer sensor pixels are invalid
+      map_grid:
         type: integer
         minimum: 4
         maximum: 4096
-        description: analysis grid (cells per edge over the projected disk); divides sensor.resolution
+        description: Cartesian grid of the difference maps and figures; divides sensor.resolution
       extra_grids:
         type: array
         default: []
@@ -101,7 +125,7 @@ properties:
           type: integer
           minimum: 4
           maximum: 4096
-        description: further analysis grids reported beside the headline grid (each divides sensor.resolution)
+        description: Cartesian grids whose intervals are reported beside the headline cells (each divides sensor.resolution)
       thresholds:
         type: array
         minItems: 1
@@ -110,17 +134,71 @@ properties:
           type: number
           exclusiveMinimum: 0
           exclusiveMaximum: 1
-        description: lobe thresholds as fractions of the maximum of f_pol
+        description: lobe thresholds of the tables, as fractions of the maximum of f_pol
+      curve_thresholds:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items:
+          type: number
+          exclusiveMinimum: 0
+          exclusiveMaximum: 1
+        description: lobe thresholds of the threshold-dependence curves
       headline:
         type: number
         exclusiveMinimum: 0
         exclusiveMaximum: 1
         description: the threshold of the headline numbers (one of thresholds)
-      significance_ratio:
+  targets:
+    type: object
+    additionalProperties: false
+    required: [initial_chunks, max_chunks, rounds, round_photons]
+    description: what counts as an answer per entry, and the adaptive allocation (docs/statistics.md)
+    properties:
+      confidence:
+        type: number
+        exclusiveMinimum: 0.5
+        exclusiveMaximum: 1
+        default: 0.95
+        description: two-sided confidence of every interval
+      rel_half_width:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.2
+        description: resolved = the interval lies within +-this fraction of the value
+      decision_level:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.01
+        description: bounded = the interval's upper end is below this difference magnitude (a fraction)
+      margin:
         type: number
         minimum: 1
-        default: 3.0
-        description: a maximum below significance_ratio x its noise floor is flagged
+        maximum: 10
+        default: 1.2
+        description: factor on the predicted photons an open entry still needs
+      initial_chunks:
+        type: integer
+        minimum: 1
+        maximum: 10000
+        description: chunks of every entry in round 1 (8 batches each; >= 2 recommended)
+      max_chunks:
+        type: integer
+        minimum: 1
+        maximum: 10000
+        description: the per-entry cap (photons cap = max_chunks x photons_per_chunk)
+      rounds:
+        type: integer
+        minimum: 1
+        maximum: 20
+        description: simulation rounds in all (round 1 plus rounds-1 adaptive ones)
+      round_photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons an adaptive round may add over all entries (granted cheapest answer first)
   heitz:
     type: object
     additionalProperties: false

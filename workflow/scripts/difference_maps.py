@@ -1,27 +1,48 @@
-"""Difference statistics and maps of one merged campaign run (simcore/analysis/difference.py)."""
+"""Difference statistics and maps of one campaign entry.
+
+* ``stats["answer"]``: the max ADM/MDM with 95 % intervals and statuses on the analysis cells
+  (polar, and the Cartesian ``extra_grids`` for comparison) at every lobe threshold
+  (simcore/analysis/answer.py, docs/statistics.md);
+* ``stats["answer_sim_level"]``: the same on the polar cells at confidence ``1 - (1 - c) / A``
+  for the simulation's ``A`` angles, so that the maxima over its angles hold jointly at ``c``
+  (the per-simulation values of the summary);
+* the maps, lobe geometry, projected-lobe statistics and single-scattering check on the map grid
+  (simcore/analysis/difference.py).
+"""
 
 import json
-import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from simcore.analysis.difference import analyse_run
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import wfcommon  # noqa: E402
+
+from simcore.analysis.answer import CellSpec, Targets, entry_answer  # noqa: E402
+from simcore.analysis.difference import analyse_run  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
 with open(sm.log[0], "w") as log:
-    stats, maps = analyse_run(Path(sm.input.summary).parent, int(sm.params.grid),
-                              [float(t) for t in sm.params.thresholds], float(sm.params.significance_ratio))
+    merged = Path(sm.input.summary).parent
+    thresholds = [float(t) for t in sm.params.thresholds]
+    fractions = sorted({*thresholds, *(float(t) for t in sm.params.curve_thresholds)})
+    headline = float(sm.params.headline)
+    stats, maps = analyse_run(merged, int(sm.params.map_grid), thresholds)
     stats["theta_label"] = sm.wildcards.theta
-    stats["other_grids"] = {}
-    for g in sm.params.extra_grids:  # the same statistics on other analysis grids (grid dependence)
-        other, _ = analyse_run(Path(sm.input.summary).parent, int(g), [float(t) for t in sm.params.thresholds],
-                               float(sm.params.significance_ratio))
-        stats["other_grids"][str(g)] = {"thresholds": other["thresholds"], "rim_mean_adm": other["rim_mean_adm"],
-                                        "core_mean_adm": other["core_mean_adm"]}
-    tmp = Path(sm.output.maps).with_name(".maps.tmp.npz")
-    np.savez_compressed(tmp, wavelengths_nm=np.array(stats["wavelengths_nm"], float), **maps)
-    os.replace(tmp, sm.output.maps)
-    Path(sm.output.stats).write_text(json.dumps(stats, indent=1))
-    head = stats["thresholds"]
-    print(json.dumps({k: {q: v.get(q) for q in ("max_adm", "max_mdm", "noise_paired_adm", "n_cells")} for k, v in head.items()}, indent=1), file=log)
+    chunk_dirs = [Path(p).parent for p in sm.input.batches]
+    first = wfcommon.read_json(chunk_dirs[0] / "summary.json")
+    t = sm.params.targets
+    targets = Targets(**{k: t[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")})
+    specs = [CellSpec(kind="polar", **sm.params.cells)] + [CellSpec(kind="cartesian", grid=int(g)) for g in sm.params.extra_grids]
+    stats["answer"] = entry_answer(chunk_dirs, first, targets, fractions, specs, headline)
+    a = int(sm.params.n_angles)
+    sim_targets = Targets(confidence=1.0 - (1.0 - targets.confidence) / a, rel_half_width=targets.rel_half_width,
+                          decision_level=targets.decision_level, margin=targets.margin)
+    stats["answer_sim_level"] = entry_answer(chunk_dirs, first, sim_targets, fractions, specs[:1], headline)
+    stats["answer"]["cpu_s"] = sum(float(wfcommon.read_json(d / "summary.json")["timing"]["total_s"] or 0.0) for d in chunk_dirs)
+    with wfcommon.atomic_output(sm.output.maps) as tmp:
+        np.savez_compressed(tmp, wavelengths_nm=np.array(stats["wavelengths_nm"], float), **maps)
+    wfcommon.write_text_atomic(sm.output.stats, json.dumps(stats, indent=1))
+    head = stats["answer"]["grids"]["polar"]["lobes"][f"{headline:g}"]
+    print(json.dumps({q: head[q] for q in ("adm", "mdm") if q in head}, indent=1), file=log)

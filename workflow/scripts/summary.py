@@ -1,28 +1,35 @@
-"""Summary tables, trend checks (SPEC §6, computed from our numbers) and the summary figure.
+"""Summary of the campaign: every entry's answer with its interval, the verdict on the paper,
+the threshold dependence, what each answer cost, and the trends computed from our intervals.
 
-Trend criteria (each computed only when the campaign holds the simulations it needs). A
-maximum that is not significant (below significance_ratio x its paired noise floor) is only an
-upper bound of its signal (noise only adds), so a verdict is "yes", "no", "inconclusive" (the
-maxima it needs are noise-dominated) or "n/a" (the profile lacks the simulations):
+Definitions (docs/statistics.md):
 
-* T1 layered >> single layer: median of the significant layered max ADM >= 2 x the largest
-  single-layer max ADM.
-* T2 smooth dielectric stacks worst: the largest significant max ADM is an all-dielectric stack
-  with every alpha <= 0.1, and no noise-dominated maximum exceeds it.
-* T3 rough layers lower: for every pair of simulations with the same materials in the same order
-  where one is at least as rough in every layer (rougher in one), the smoother has the larger max
-  ADM (pairs decided with the upper-bound rule of ``_pair``).
-* T4 aluminium small: every aluminium simulation has a lower max ADM than its twin with another
-  metal (same roughness, same other layers).
-* T5 differences on the grazing edge of the forward lobe, small in the main lobe: in >= 75 % of
-  the significant layered (simulation, angle) cases, (a) the mean ADM on the lobe's rim
-  (1 %..50 % of the maximum) exceeds that of the core (>= 50 %), and (b) the cell of the max ADM
-  is in the forward half (|phi_o| < 90 deg) at least as far from the normal as the lobe peak.
-* T6 single scattering shows no difference: max over all cases of the single-scattering DM
-  (1 % lobe) < 1e-4 (float32 storage).
+* an entry = one (simulation, angle); its headline statistic = the max ADM (MDM for conductors)
+  over the cells of the 5 % lobe, on the polar analysis cells, with a simultaneous 95 % interval;
+* status: ``resolved`` (interval within +-rel_half_width of the value), ``bounded`` (upper end
+  below the decision level), ``budget`` (neither when the entry's photon cap or the last round
+  came);
+* a simulation's value = the maximum over its angles, with the interval ``[max low, max high]`` of
+  the per-angle intervals at confidence ``1 - 0.05 / A`` (``answer_sim_level``), which hold
+  jointly at 95 %;
+* verdict on the paper: ``agrees`` when the paper's value lies in our interval, ``lower`` /
+  ``higher`` when our whole interval lies below / above it.
 
-"Max ADM" of a simulation = the maximum over its angles of the headline (5 %) maximum on the
-profile's analysis grid; ``other_grids`` columns give the same on further grids.
+Trends (SPEC §6), each judged on intervals: "a > b" is ``yes`` when a's interval lies above b's,
+``no`` when below, ``inconclusive`` when they overlap.
+
+* T1 layered >> single layer: the lower end of the median layered maximum >= 2 x the upper end of
+  the largest single-layer maximum (``no`` when its upper end is below that, else inconclusive).
+* T2 smooth dielectric stacks worst: an all-dielectric stack with every alpha <= 0.1 has the largest
+  maximum, its interval above every other simulation's.
+* T3 rough layers lower: same materials in the same order, one at least as rough in every layer:
+  the smoother has the larger maximum.
+* T4 aluminium small: an aluminium simulation has a lower maximum than its twin with another metal.
+* T5 differences on the grazing edge of the forward lobe: in >= 75 % of the layered entries whose
+  max ADM is resolved, the cell of the max lies in the forward half (|phi_o| < 90 deg) at least as
+  far from the normal as the lobe peak.
+* T6 single scattering shows no difference: holds *by construction* of the paired estimator (one
+  facet event on an unpolarised input gives the same S0 in both modes), so it checks the code, not
+  the physics; reported as a consistency check only.
 """
 
 import json
@@ -34,6 +41,17 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
+
+STATUSES = ("resolved", "bounded", "budget")
+
+
+# ----------------------------------------------------------------------------- tables
+def _lobe(stats, fraction, key="answer", grid="polar"):
+    return stats[key]["grids"][grid]["lobes"][f"{fraction:g}"]
+
+
+def _status(entry):
+    return entry["status"] or "budget"
 
 
 def layer_signature(raw):
@@ -51,278 +69,389 @@ def layer_signature(raw):
     return out
 
 
-def by_angle_table(stats, paper, headline, thresholds):
+def rounds_taken(rounds, key, final_chunks):
+    """The simulation rounds an entry ran in: 1 + the allocations that gave it more chunks."""
+    return 1 + sum(1 for r in rounds if key in r and r[key]["next_chunks"] > r[key]["chunks"])
+
+
+def by_angle_table(stats, paper, headline, thresholds, rounds):
     rows = []
     for s in stats:
-        h = s["thresholds"][f"{headline:g}"]
-        row = {
-            "sim": s["scene"], "theta_deg": s["theta_deg"], "layers": " / ".join(s["layers"]), "conductor": s["conductor"],
-            "photons": s["photons"], "grid": s["grid"],
-            "max_adm": h["max_adm"], "noise_adm": h.get("noise_paired_adm"), "ratio_adm": h.get("ratio_adm"),
-            "significant_adm": h.get("significant_adm"),
-            "max_mdm": h["max_mdm"] if s["conductor"] else np.nan,
-            "noise_mdm": h.get("noise_paired_mdm") if s["conductor"] else np.nan,
-            "significant_mdm": h.get("significant_mdm") if s["conductor"] else None,
-            "noise_unpaired_adm": h.get("noise_unpaired_adm"),
-            "argmax_theta_o": h["argmax_theta_o_deg"], "argmax_phi_o": h["argmax_phi_o_deg"],
-            "peak_theta_o": s["peak"]["theta_o_deg"], "peak_phi_o": s["peak"]["phi_o_deg"],
-            "core_mean_adm": s["core_mean_adm"], "rim_mean_adm": s["rim_mean_adm"],
-            "single_scatter_max_dm": s.get("single_scatter_max_dm"), "lost_sideways": s["lost_sideways_fraction"],
-        }
-        for t in thresholds:
-            row[f"max_adm_{100 * t:g}pct"] = s["thresholds"][f"{t:g}"]["max_adm"]
-        proj = (s.get("thresholds_projected") or {}).get(f"{headline:g}")
-        if proj:
-            row["max_adm_proj"] = proj["max_adm"]
-            row["noise_adm_proj"] = proj.get("noise_paired_adm")
-            row["significant_adm_proj"] = proj.get("significant_adm")
-            row["max_mdm_proj"] = proj["max_mdm"] if s["conductor"] else np.nan
-            row["n_cells"] = h["n_cells"]
-            row["n_cells_proj"] = proj["n_cells"]
-        for g, other in (s.get("other_grids") or {}).items():
-            o = other["thresholds"][f"{headline:g}"]
-            row[f"max_adm_g{g}"] = o["max_adm"]
-            row[f"noise_adm_g{g}"] = o.get("noise_paired_adm")
-            row[f"significant_adm_g{g}"] = o.get("significant_adm")
-            row[f"max_mdm_g{g}"] = o["max_mdm"] if s["conductor"] else np.nan
+        a = s["answer"]
+        head = _lobe(s, headline)
+        sim_no = int(str(s["scene"]).lstrip("sim") or 0) if str(s["scene"]).startswith("sim") else s["scene"]
         p = paper[(paper.sim == s["scene"]) & (paper.theta_deg == s["theta_deg"])]
-        row["paper_max_adm"] = float(p.paper_max_adm.iloc[0]) if len(p) else np.nan
-        row["paper_max_mdm"] = float(p.paper_max_mdm.iloc[0]) if len(p) else np.nan
+        row = {"sim": sim_no, "theta_deg": s["theta_deg"],
+               "max_adm": head["adm"]["value"], "adm_low": head["adm"]["low"], "adm_high": head["adm"]["high"],
+               "adm_status": _status(head["adm"])}
+        if a["conductor"]:
+            row.update(max_mdm=head["mdm"]["value"], mdm_low=head["mdm"]["low"], mdm_high=head["mdm"]["high"],
+                       mdm_status=_status(head["mdm"]))
+        else:
+            row.update(max_mdm=np.nan, mdm_low=np.nan, mdm_high=np.nan, mdm_status="")
+        row.update(photons=a["photons"], cpu_s=a.get("cpu_s"),
+                   paper_adm=float(p.paper_max_adm.iloc[0]) if len(p) else np.nan,
+                   paper_mdm=float(p.paper_max_mdm.iloc[0]) if len(p) else np.nan)
+        # beyond the issue's columns: where the maximum sits, cost detail, other thresholds and grids
+        key = f"{s['scene']}/theta{s.get('theta_label', wfcommon.theta_label(s['theta_deg']))}"
+        row.update(scene=s["scene"], layers=" / ".join(a["layers"]), conductor=a["conductor"], chunks=a["chunks"],
+                   batches=a["n_batches"], rounds=rounds_taken(rounds, key, a["chunks"]),
+                   n_cells=head["n_cells"], argmax_theta_o=head["adm"]["argmax_theta_o_deg"],
+                   argmax_phi_o=head["adm"]["argmax_phi_o_deg"], peak_theta_o=s["peak"]["theta_o_deg"],
+                   single_scatter_max_dm=s.get("single_scatter_max_dm"))
+        for t in thresholds:
+            e = _lobe(s, t)["adm"]
+            row.update({f"adm_{100 * t:g}pct": e["value"], f"adm_{100 * t:g}pct_low": e["low"],
+                        f"adm_{100 * t:g}pct_high": e["high"]})
+        for g in a["grids"]:
+            if g == "polar":
+                continue
+            e = a["grids"][g]["lobes"][f"{headline:g}"]
+            row.update({f"adm_{g}": e["adm"]["value"], f"adm_{g}_low": e["adm"]["low"], f"adm_{g}_high": e["adm"]["high"],
+                        f"adm_{g}_argmax_edge": e["adm"]["argmax_edge"]})
         rows.append(row)
     return pd.DataFrame(rows).sort_values(["sim", "theta_deg"]).reset_index(drop=True)
 
 
-def by_sim_table(angle_df, paper):
+def sim_level(stats, fraction, quantity):
+    """Per simulation: max over its angles with the jointly valid interval (module docstring)."""
+    out = {}
+    for s in stats:
+        lobe = _lobe(s, fraction, "answer_sim_level")
+        if quantity not in lobe:
+            continue
+        e = lobe[quantity]
+        cur = out.setdefault(s["scene"], {"value": -np.inf, "low": -np.inf, "high": -np.inf, "theta_deg": None})
+        if e["value"] > cur["value"]:
+            cur["value"], cur["theta_deg"] = e["value"], s["theta_deg"]
+        cur["low"] = max(cur["low"], e["low"])
+        cur["high"] = max(cur["high"], e["high"])
+    return out
+
+
+def verdict(paper_value, low, high):
+    """Ours against the paper: ``higher`` / ``lower`` when our interval lies wholly above / below it."""
+    if paper_value is None or not np.isfinite(paper_value) or not np.isfinite(low):
+        return ""
+    if low > paper_value:
+        return "higher"
+    if high < paper_value:
+        return "lower"
+    return "agrees"
+
+
+def verdict_table(stats, paper, thresholds, scenes):
+    """Per simulation: the paper's max ADM/MDM and ours at each threshold, and the verdict."""
     rows = []
-    for sim, g in angle_df.groupby("sim", sort=True):
-        i = g.max_adm.idxmax() if g.max_adm.notna().any() else g.index[0]
-        best = angle_df.loc[i]
-        row = {"sim": sim, "layers": best.layers, "conductor": best.conductor, "angles": " ".join(f"{t:g}" for t in g.theta_deg),
-               "max_adm": best.max_adm, "at_theta": best.theta_deg, "noise_adm": best.noise_adm,
-               "significant_adm": best.significant_adm}
-        if best.conductor:
-            j = g.max_mdm.idxmax()
-            row.update(max_mdm=angle_df.loc[j, "max_mdm"], mdm_at_theta=angle_df.loc[j, "theta_deg"],
-                       noise_mdm=angle_df.loc[j, "noise_mdm"], significant_mdm=angle_df.loc[j, "significant_mdm"])
-        if "max_adm_proj" in g:
-            k = g.max_adm_proj.idxmax() if g.max_adm_proj.notna().any() else g.index[0]
-            row.update(max_adm_proj=angle_df.loc[k, "max_adm_proj"], proj_at_theta=angle_df.loc[k, "theta_deg"],
-                       noise_adm_proj=angle_df.loc[k, "noise_adm_proj"], significant_adm_proj=angle_df.loc[k, "significant_adm_proj"])
-            if best.conductor:
-                row["max_mdm_proj"] = g.max_mdm_proj.max()
+    for sim in sorted(scenes):
         p = paper[(paper.sim == sim) & paper.theta_deg.isna()]
-        row["paper_max_adm"] = float(p.paper_max_adm.iloc[0]) if len(p) else np.nan
-        row["paper_max_mdm"] = float(p.paper_max_mdm.iloc[0]) if len(p) else np.nan
-        row["ours_minus_paper_adm"] = row["max_adm"] - row["paper_max_adm"]
+        row = {"sim": sim, "paper_adm": float(p.paper_max_adm.iloc[0]) if len(p) else np.nan,
+               "paper_mdm": float(p.paper_max_mdm.iloc[0]) if len(p) else np.nan}
+        for q in ("adm", "mdm"):
+            for t in thresholds:
+                v = sim_level(stats, t, q).get(sim)
+                tag = f"{q}_{100 * t:g}pct"
+                if v is None:
+                    row.update({tag: np.nan, f"{tag}_low": np.nan, f"{tag}_high": np.nan, f"{tag}_verdict": ""})
+                    continue
+                row.update({tag: v["value"], f"{tag}_low": v["low"], f"{tag}_high": v["high"],
+                            f"{tag}_verdict": verdict(row[f"paper_{q}"], v["low"], v["high"]),
+                            f"{tag}_theta": v["theta_deg"]})
         rows.append(row)
     return pd.DataFrame(rows)
 
 
-def _pair(a, b, adm, sig):
-    """Verdict of "a > b" from maxima that may be noise-dominated.
-
-    A maximum that is not significant is an upper bound of its signal (noise only adds).
-    """
-    if sig[a] and sig[b]:
-        return "yes" if adm[a] > adm[b] else "no"
-    if sig[a] and adm[a] > adm[b]:
-        return "yes"  # b's signal <= b's measured maximum < a
-    if sig[b] and adm[a] < adm[b]:
-        return "no"  # a's signal <= a's measured maximum < b
+# ----------------------------------------------------------------------------- trends
+def _greater(a, b):
+    """Verdict of "a > b" from two intervals ``(value, low, high)``."""
+    if a[1] > b[2]:
+        return "yes"
+    if a[2] < b[1]:
+        return "no"
     return "inconclusive"
 
 
 def _combine(verdicts):
-    decided = [v for v in verdicts if v != "inconclusive"]
     if not verdicts:
         return None
+    decided = [v for v in verdicts if v != "inconclusive"]
     if not decided:
         return "inconclusive"
     return "no" if "no" in decided else "yes"
 
 
-def trends(sim_df, angle_df, scenes):
-    """Trend verdicts: yes / no / inconclusive (needed maxima not above their noise) / n/a."""
-    sig_layers = {sim: layer_signature(raw) for sim, raw in scenes.items()}
-    adm = dict(zip(sim_df.sim, sim_df.max_adm))
-    sig = {k: bool(v) if v is not None and not (isinstance(v, float) and np.isnan(v)) else False
-           for k, v in zip(sim_df.sim, sim_df.significant_adm)}
+def trends(verdict_df, angle_df, scenes, headline):
+    tag = f"adm_{100 * headline:g}pct"
+    iv = {r.sim: (r[tag], r[f"{tag}_low"], r[f"{tag}_high"]) for _, r in verdict_df.iterrows() if np.isfinite(r[tag])}
+    sig = {sim: layer_signature(raw) for sim, raw in scenes.items()}
     out = []
 
     def add(name, claim, criterion, value, holds, detail):
         out.append({"trend": name, "claim": claim, "criterion": criterion, "value": value,
                     "holds": holds if holds is not None else "n/a", "detail": detail})
 
-    single = [s for s in adm if len(sig_layers[s]) == 1]
-    layered = [s for s in adm if len(sig_layers[s]) > 1]
-    lay_sig = [s for s in layered if sig[s]]
-    if single and layered:
-        if lay_sig:
-            # single-layer maxima: their measured value (significant or an upper bound)
-            ratio = np.median([adm[s] for s in lay_sig]) / max(max(adm[s] for s in single), 1e-12)
-            holds = "yes" if ratio >= 2 else ("no" if all(sig[s] for s in single) else "inconclusive")
-        else:
-            ratio, holds = np.nan, "inconclusive"
-        add("T1", "layered >> single layer",
-            "median of the significant layered max ADM >= 2 x the largest single-layer max ADM (an upper bound if not significant)",
-            ratio, holds, f"significant layered: {', '.join(lay_sig) or 'none'} of {len(layered)}; single: "
-            + ", ".join(f"{s} {100 * adm[s]:.2f}%{'' if sig[s] else ' (not significant)'}" for s in single))
-    else:
-        add("T1", "layered >> single layer", "needs single- and multi-layer sims", np.nan, None, "not computable in this profile")
+    def fmt(s):
+        v, lo, hi = iv[s]
+        return f"{s} {100 * v:.2f}% [{100 * lo:.2f}, {100 * hi:.2f}]"
 
-    smooth_d = [s for s in adm if len(sig_layers[s]) > 1 and all(m.startswith("D(") and a <= 0.1 for m, a in sig_layers[s])]
-    sig_sims = [s for s in adm if sig[s]]
-    if smooth_d and len(adm) > len(smooth_d):
-        if sig_sims:
-            top = max(sig_sims, key=lambda s: adm[s])
-            louder = [s for s in adm if not sig[s] and adm[s] > adm[top]]
-            holds = "yes" if top in smooth_d else "no"
-            if holds == "yes" and louder:
-                holds = "inconclusive"  # a noise-dominated maximum could hide a larger signal
-            add("T2", "smooth dielectric stacks (near Brewster) worst",
-                "the largest significant max ADM is an all-dielectric stack with alpha <= 0.1 (and no noise-dominated maximum exceeds it)",
-                adm[top], holds, f"largest significant: {top}; smooth dielectric stacks: {', '.join(smooth_d)}; "
-                f"noise-dominated larger maxima: {', '.join(louder) or 'none'}")
-        else:
-            add("T2", "smooth dielectric stacks (near Brewster) worst", "needs significant maxima", np.nan, "inconclusive", "no significant maximum")
+    single = [s for s in iv if len(sig[s]) == 1]
+    layered = [s for s in iv if len(sig[s]) > 1]
+    if single and layered:
+        med = sorted(layered, key=lambda s: iv[s][0])[len(layered) // 2]
+        top_single = max(single, key=lambda s: iv[s][2])
+        ratio = iv[med][0] / max(iv[top_single][0], 1e-12)
+        holds = "yes" if iv[med][1] >= 2 * iv[top_single][2] else ("no" if iv[med][2] < 2 * iv[top_single][1] else "inconclusive")
+        add("T1", "layered >> single layer", "median layered max ADM >= 2 x largest single-layer max ADM (by intervals)",
+            ratio, holds, f"median layered: {fmt(med)}; largest single: {fmt(top_single)}")
     else:
-        add("T2", "smooth dielectric stacks (near Brewster) worst", "needs a smooth dielectric stack and another sim", np.nan, None, "not computable")
+        add("T1", "layered >> single layer", "needs single- and multi-layer sims", np.nan, None, "not computable")
+
+    smooth_d = [s for s in iv if len(sig[s]) > 1 and all(m.startswith("D(") and a <= 0.1 for m, a in sig[s])]
+    if smooth_d and len(iv) > len(smooth_d):
+        top = max(iv, key=lambda s: iv[s][0])
+        others = [_greater(iv[top], iv[s]) for s in iv if s != top]
+        holds = "no" if top not in smooth_d else ("yes" if all(v == "yes" for v in others) else "inconclusive")
+        add("T2", "smooth dielectric stacks (near Brewster) worst",
+            "the largest max ADM is an all-dielectric stack with alpha <= 0.1, its interval above all others",
+            iv[top][0], holds, f"largest: {fmt(top)}; smooth dielectric stacks: {', '.join(smooth_d)}; "
+            f"above {others.count('yes')} of {len(others)} others")
+    else:
+        add("T2", "smooth dielectric stacks (near Brewster) worst", "needs a smooth dielectric stack and another sim",
+            np.nan, None, "not computable")
 
     def pairs_of(match):
         verdicts, text = [], []
-        for a in adm:
-            for b in adm:
-                if a != b and len(sig_layers[a]) == len(sig_layers[b]) and match(sig_layers[a], sig_layers[b]):
-                    v = _pair(a, b, adm, sig)
+        for a in iv:
+            for b in iv:
+                if a != b and len(sig[a]) == len(sig[b]) and match(sig[a], sig[b]):
+                    v = _greater(iv[a], iv[b])
                     verdicts.append(v)
-                    text.append(f"{a}>{b}: {v} ({100 * adm[a]:.2f}%{'' if sig[a] else '*'} vs {100 * adm[b]:.2f}%{'' if sig[b] else '*'})")
+                    text.append(f"{a}>{b}: {v}")
         return verdicts, text
 
-    def rougher(sa, sb):  # a smoother (expected larger) than b, same materials
+    def smoother(sa, sb):
         if [m for m, _ in sa] != [m for m, _ in sb]:
             return False
         ra, rb = [x for _, x in sa], [x for _, x in sb]
         return all(x <= y for x, y in zip(ra, rb)) and any(x < y for x, y in zip(ra, rb))
 
-    v, t = pairs_of(rougher)
+    v, t = pairs_of(smoother)
     add("T3", "rough layers lower", "for every same-material pair, the smoother sim has the larger max ADM",
-        v.count("yes") / len(v) if v else np.nan, _combine(v), "; ".join(t) + (" (* = not significant)" if t else "no pairs"))
+        v.count("yes") / len(v) if v else np.nan, _combine(v), "; ".join(t) or "no pairs")
 
-    def al_twin(sa, sb):  # b is aluminium where a has another metal, all else equal ("a > b")
+    def al_twin(sa, sb):
         diff = [(x, y) for x, y in zip(sa, sb) if x != y]
         return len(diff) == 1 and diff[0][1][0] == "aluminium" and diff[0][0][0] in ("gold", "copper", "silver") \
             and diff[0][0][1] == diff[0][1][1]
 
     v, t = pairs_of(al_twin)
     add("T4", "aluminium (low eta/k) small", "every aluminium sim has a lower max ADM than its twin with another metal",
-        v.count("yes") / len(v) if v else np.nan, _combine(v), "; ".join(t) + (" (* = not significant)" if t else "no pairs"))
+        v.count("yes") / len(v) if v else np.nan, _combine(v), "; ".join(t) or "no pairs")
 
-    lay = angle_df[angle_df.sim.isin(layered) & (angle_df.significant_adm == True)]  # noqa: E712
+    lay = angle_df[angle_df.scene.isin(layered) & (angle_df.adm_status == "resolved")]
     if len(lay):
-        rim = lay.rim_mean_adm > lay.core_mean_adm
         phi = ((lay.argmax_phi_o + 180) % 360) - 180
         edge = (phi.abs() < 90) & (lay.argmax_theta_o >= lay.peak_theta_o)
-        frac = float((rim & edge).mean())
-        add("T5", "differences at the grazing edge of the forward lobe, small in the main lobe",
-            ">= 75% of significant layered cases: rim mean ADM > core mean ADM and argmax forward, beyond the peak",
-            frac, "yes" if frac >= 0.75 else "no",
-            f"rim>core in {int(rim.sum())}/{len(lay)}, argmax on forward grazing edge in {int(edge.sum())}/{len(lay)}")
+        frac = float(edge.mean())
+        add("T5", "differences at the grazing edge of the forward lobe",
+            ">= 75% of resolved layered entries: the max ADM cell forward, beyond the lobe peak",
+            frac, "yes" if frac >= 0.75 else "no", f"forward grazing edge in {int(edge.sum())}/{len(lay)}")
     else:
-        add("T5", "differences at the grazing edge of the forward lobe", "needs significant layered cases", np.nan, "inconclusive", "no significant layered case")
+        add("T5", "differences at the grazing edge of the forward lobe", "needs resolved layered entries", np.nan,
+            "inconclusive", "none")
 
     ss = angle_df.single_scatter_max_dm.dropna()
     if len(ss):
-        add("T6", "single scattering only: zero difference", "max single-scattering DM over all cases < 1e-4",
-            float(ss.max()), "yes" if ss.max() < 1e-4 else "no", f"{len(ss)} cases")
+        add("T6", "single scattering only: zero difference (by construction)",
+            "max single-scattering DM < 1e-4: a consistency check of the paired estimator, not evidence",
+            float(ss.max()), "yes" if ss.max() < 1e-4 else "no", f"{len(ss)} entries")
     return pd.DataFrame(out)
 
 
+# ----------------------------------------------------------------------------- text
 def pct(x):
-    return "" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{100 * x:.2f}%"
+    return "" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{100 * x:.2f}%"
 
 
-def flag(x):
-    return "" if x is None or (isinstance(x, float) and np.isnan(x)) else ("yes" if x else "**no**")
+def ivs(v, lo, hi):
+    if v is None or not np.isfinite(v):
+        return ""
+    return f"{100 * v:.2f} [{100 * lo:.2f}, {100 * hi:.2f}]"
 
 
-def markdown(angle_df, sim_df, trend_df, profile, headline):
-    L = [f"# Difference magnitudes: ours vs the paper (profile `{profile}`, lobe threshold {100 * headline:g} %)", ""]
-    L += ["Noise floor = paired split-half floor (see simcore/analysis/difference.py); "
-          "'sig.' = max >= significance ratio x floor.", "", "## Per simulation", "",
-          "| sim | layers | max ADM | at theta | floor | sig. | paper ADM | max MDM | floor | sig. | paper MDM | ADM / MDM, projected lobe |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for _, r in sim_df.iterrows():
-        proj = ""
-        if "max_adm_proj" in sim_df:
-            proj = f"{pct(r.max_adm_proj)}{'' if r.significant_adm_proj else '*'} ({r.proj_at_theta:g}°)"
-            if r.conductor and "max_mdm_proj" in sim_df:
-                proj += f" / {pct(r.max_mdm_proj)}"
-        L.append(f"| {r.sim} | {r.layers} | {pct(r.max_adm)} | {r.at_theta:g} | {pct(r.noise_adm)} | {flag(r.significant_adm)} "
-                 f"| {pct(r.paper_max_adm)} | {pct(r.get('max_mdm'))} | {pct(r.get('noise_mdm'))} | {flag(r.get('significant_mdm'))} | {pct(r.paper_max_mdm)} | {proj} |")
-    L += ["", "Projected lobe: cells where f_pol cos(theta_o) (the sensor image) >= the threshold of its maximum, "
-          "instead of f_pol itself (* = not significant)."]
-    L += ["", "## Per simulation and angle", "",
-          "| sim | theta | max ADM 1% | max ADM 5% | max ADM 10% | floor | sig. | max MDM | floor | paper ADM/MDM | single-scatter DM |",
+def status_counts(angle_df):
+    adm = angle_df.adm_status.value_counts().to_dict()
+    cond = angle_df[angle_df.mdm_status != ""]
+    mdm = cond.mdm_status.value_counts().to_dict()
+    both = angle_df.apply(lambda r: r.adm_status != "budget" and r.mdm_status != "budget", axis=1)
+    return {"adm": {s: int(adm.get(s, 0)) for s in STATUSES}, "mdm": {s: int(mdm.get(s, 0)) for s in STATUSES},
+            "entries": int(len(angle_df)), "answered": int(both.sum())}
+
+
+def markdown(angle_df, verdict_df, trend_df, counts, profile, headline, thresholds, cells, targets):
+    L = [f"# Does ignoring polarisation matter? (profile `{profile}`, lobe threshold {100 * headline:g} %)", "",
+         f"Every number is a max over the lobe cells with its simultaneous 95 % interval [low, high] in %, "
+         "from the independent batches of the entry's chunks (docs/statistics.md). Analysis cells: "
+         f"{cells.get('dtheta_deg', 5):g}° bands in θ_o × sectors of the same arc in φ_o; bands narrower than "
+         f"{cells.get('min_band_width_px', 2):g} sensor pixels at the horizon form one grazing band, treated as its own "
+         "cells, so no sliver cell at the disk edge exists.", "",
+         f"**{counts['answered']} of {counts['entries']} entries answered** (ADM and, for conductors, MDM resolved or bounded). "
+         f"ADM: {counts['adm']['resolved']} resolved, {counts['adm']['bounded']} bounded, {counts['adm']['budget']} budget. "
+         f"MDM (conductors): {counts['mdm']['resolved']} resolved, {counts['mdm']['bounded']} bounded, {counts['mdm']['budget']} budget. "
+         f"resolved = interval within ±{100 * targets['rel_half_width']:g} % of the value; bounded = upper end "
+         f"< {100 * targets['decision_level']:g} %; budget = the photon cap or the last round came first.", "",
+         "## Verdict on the paper (Tables 3-4)", "",
+         "Ours = max over the simulation's angles, interval valid jointly over them. agrees = the paper's value is inside "
+         "our interval; lower / higher = our whole interval lies below / above it.", ""]
+    head = "| sim | paper ADM | " + " | ".join(f"ADM {100 * t:g} %" for t in thresholds) + " | paper MDM | " + \
+        " | ".join(f"MDM {100 * t:g} %" for t in thresholds) + " |"
+    L += [head, "|" + "---|" * (3 + 2 * len(thresholds))]
+    for _, r in verdict_df.iterrows():
+        cells_adm = [f"{ivs(r[f'adm_{100 * t:g}pct'], r[f'adm_{100 * t:g}pct_low'], r[f'adm_{100 * t:g}pct_high'])} "
+                     f"{r[f'adm_{100 * t:g}pct_verdict']}" for t in thresholds]
+        cells_mdm = [f"{ivs(r[f'mdm_{100 * t:g}pct'], r[f'mdm_{100 * t:g}pct_low'], r[f'mdm_{100 * t:g}pct_high'])} "
+                     f"{r[f'mdm_{100 * t:g}pct_verdict']}".strip() for t in thresholds]
+        L.append(f"| {r.sim} | {pct(r.paper_adm)} | " + " | ".join(cells_adm) + f" | {pct(r.paper_mdm)} | " + " | ".join(cells_mdm) + " |")
+    L += ["", "## Every entry", "",
+          "| sim | θ | max ADM [95 %] | status | max MDM [95 %] | status | photons | CPU s | rounds | argmax θ_o, φ_o | paper ADM / MDM |",
           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in angle_df.iterrows():
-        paper = f"{pct(r.paper_max_adm)} / {pct(r.paper_max_mdm)}" if not np.isnan(r.paper_max_adm) else ""
-        L.append(f"| {r.sim} | {r.theta_deg:g} | {pct(r.get('max_adm_1pct'))} | {pct(r.get('max_adm_5pct'))} | {pct(r.get('max_adm_10pct'))} "
-                 f"| {pct(r.noise_adm)} | {flag(r.significant_adm)} | {pct(r.max_mdm)} | {pct(r.noise_mdm)} | {paper} | {r.single_scatter_max_dm:.1e} |")
-    grids = sorted({c[len("max_adm_g"):] for c in angle_df.columns if c.startswith("max_adm_g")}, key=int)
+        paper = f"{pct(r.paper_adm)} / {pct(r.paper_mdm)}" if np.isfinite(r.paper_adm) else ""
+        L.append(f"| {r.scene} | {r.theta_deg:g} | {ivs(r.max_adm, r.adm_low, r.adm_high)} | {r.adm_status} "
+                 f"| {ivs(r.max_mdm, r.mdm_low, r.mdm_high)} | {r.mdm_status} | {r.photons:.3g} | {r.cpu_s:.0f} | {r.rounds} "
+                 f"| {r.argmax_theta_o:.0f}°, {r.argmax_phi_o:.0f}° | {paper} |")
+    grids = [c[len("adm_"):-len("_low")] for c in angle_df.columns if c.startswith("adm_g") and c.endswith("_low")]
     if grids:
-        L += ["", "## Grid dependence (headline threshold)", "",
-              "| sim | theta | " + " | ".join(f"max ADM {g}² | floor {g}²" for g in grids) + " |",
-              "|---|---|" + "---|---|" * len(grids)]
+        L += ["", "## Cell geometry (headline threshold)", "",
+              "The same entries on the Cartesian grids of the projected disk (cells may be slivers at the disk edge; "
+              "† = the maximum sits in such an edge cell).", "",
+              "| sim | θ | polar | " + " | ".join(grids) + " |", "|---|---|---|" + "---|" * len(grids)]
         for _, r in angle_df.iterrows():
-            cells = " | ".join(f"{pct(r[f'max_adm_g{g}'])}{'' if r[f'significant_adm_g{g}'] else '*'} | {pct(r[f'noise_adm_g{g}'])}" for g in grids)
-            L.append(f"| {r.sim} | {r.theta_deg:g} | {cells} |")
-        L.append("")
-        L.append("(* = not significant)")
-    L += ["", "## Trends (SPEC §6), computed", "", "| trend | claim | criterion | value | holds | detail |", "|---|---|---|---|---|---|"]
+            other = " | ".join(f"{ivs(r[f'adm_{g}'], r[f'adm_{g}_low'], r[f'adm_{g}_high'])}{' †' if r[f'adm_{g}_argmax_edge'] else ''}"
+                               for g in grids)
+            L.append(f"| {r.scene} | {r.theta_deg:g} | {ivs(r.max_adm, r.adm_low, r.adm_high)} | {other} |")
+    L += ["", "## Trends (SPEC §6), judged on intervals", "", "| trend | claim | criterion | value | holds | detail |",
+          "|---|---|---|---|---|---|"]
     for _, r in trend_df.iterrows():
         v = "" if pd.isna(r.value) else f"{r.value:.3g}"
-        h = {"no": "**no**"}.get(r.holds, r.holds)
-        L.append(f"| {r.trend} | {r.claim} | {r.criterion} | {v} | {h} | {r.detail} |")
+        L.append(f"| {r.trend} | {r.claim} | {r.criterion} | {v} | {r.holds} | {r.detail} |")
     return "\n".join(L) + "\n"
 
 
-def figure(sim_df, path):
+# ----------------------------------------------------------------------------- figures
+def _plt():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def figure_verdict(verdict_df, headline, path):
+    plt = _plt()
+    tag = f"adm_{100 * headline:g}pct"
     fig, ax = plt.subplots(figsize=(11, 4))
-    x = np.arange(len(sim_df))
-    ax.bar(x - 0.2, 100 * sim_df.max_adm, 0.4, label="ours: max ADM (5% lobe)")
-    ax.bar(x + 0.2, 100 * sim_df.paper_max_adm, 0.4, label="paper: max ADM", alpha=0.7)
-    ax.plot(x - 0.2, 100 * sim_df.noise_adm, "k_", ms=14, mew=2, label="our paired noise floor")
-    if "max_mdm" in sim_df:
-        ax.plot(x - 0.2, 100 * sim_df.max_mdm, "v", color="tab:red", label="ours: max MDM (conductors)")
-        ax.plot(x + 0.2, 100 * sim_df.paper_max_mdm, "^", color="tab:purple", label="paper: max MDM")
+    x = np.arange(len(verdict_df))
+    v = 100 * verdict_df[tag]
+    err = np.vstack([v - 100 * verdict_df[f"{tag}_low"], 100 * verdict_df[f"{tag}_high"] - v])
+    ax.errorbar(x - 0.1, v, yerr=err, fmt="o", capsize=3, label="ours: max ADM, 95 % interval")
+    ax.plot(x + 0.1, 100 * verdict_df.paper_adm, "s", color="tab:orange", label="paper: max ADM")
+    mtag = f"mdm_{100 * headline:g}pct"
+    if verdict_df[mtag].notna().any():
+        mv = 100 * verdict_df[mtag]
+        merr = np.vstack([mv - 100 * verdict_df[f"{mtag}_low"], 100 * verdict_df[f"{mtag}_high"] - mv])
+        ax.errorbar(x + 0.25, mv, yerr=merr, fmt="v", color="tab:red", capsize=3, label="ours: max MDM")
+        ax.plot(x + 0.35, 100 * verdict_df.paper_mdm, "^", color="tab:purple", label="paper: max MDM")
     ax.set_xticks(x)
-    ax.set_xticklabels(sim_df.sim, rotation=45)
+    ax.set_xticklabels(verdict_df.sim, rotation=45)
     ax.set_ylabel("difference magnitude [%]")
+    ax.set_yscale("symlog", linthresh=1.0)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    wfcommon.save_figure(fig, path)
+
+
+def figure_thresholds(stats, fractions, path):
+    """Max ADM against the lobe threshold, per simulation (max over angles, joint intervals)."""
+    plt = _plt()
+    sims = sorted({s["scene"] for s in stats})
+    ncol = 4
+    nrow = int(np.ceil(len(sims) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.4 * nrow), squeeze=False, sharex=True)
+    curves = {f: sim_level(stats, f, "adm") for f in fractions}
+    for ax, sim in zip(axes.ravel(), sims):
+        v = np.array([curves[f][sim]["value"] for f in fractions])
+        lo = np.array([curves[f][sim]["low"] for f in fractions])
+        hi = np.array([curves[f][sim]["high"] for f in fractions])
+        x = 100 * np.asarray(fractions)
+        ax.fill_between(x, 100 * lo, 100 * np.minimum(hi, 1.0), alpha=0.3)
+        ax.plot(x, 100 * v, "o-", ms=3)
+        ax.set_xscale("log")
+        ax.set_title(sim, fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(sims):]:
+        ax.axis("off")
+    for ax in axes[-1]:
+        ax.set_xlabel("lobe threshold [% of peak]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("max ADM [%]")
+    fig.tight_layout()
+    wfcommon.save_figure(fig, path)
+
+
+def figure_cost(angle_df, path):
+    """What each answer cost: CPU-seconds against the achieved relative interval half-width."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    half = (angle_df.adm_high - angle_df.adm_low) / 2.0
+    colours = {"resolved": "tab:green", "bounded": "tab:blue", "budget": "tab:red"}
+    for status, c in colours.items():
+        sel = angle_df.adm_status == status
+        if sel.any():
+            axes[0].scatter(angle_df.cpu_s[sel], 100 * half[sel], c=c, label=f"{status} ({int(sel.sum())})", s=18)
+            rel = half[sel] / angle_df.max_adm[sel].where(angle_df.max_adm[sel] > 0)
+            axes[1].scatter(angle_df.photons[sel], rel, c=c, s=18, label=status)
+    axes[0].set_xscale("log")
+    axes[0].set_yscale("log")
+    axes[0].set_xlabel("CPU-seconds of the entry")
+    axes[0].set_ylabel("half-width of the max-ADM interval [% points]")
+    axes[0].legend(fontsize=8)
+    n = np.geomspace(max(angle_df.photons.min(), 1), angle_df.photons.max() * 1.5, 20)
+    axes[1].plot(n, 0.2 * np.ones_like(n), "k:", lw=1, label="resolved target (±20 %)")
+    axes[1].set_xscale("log")
+    axes[1].set_yscale("log")
+    axes[1].set_xlabel("photons of the entry")
+    axes[1].set_ylabel("half-width / value")
+    axes[1].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    wfcommon.save_figure(fig, path)
 
 
 if "snakemake" in globals():
     sm = snakemake  # noqa: F821  (injected by Snakemake)
     with open(sm.log[0], "w") as log:
-        stats = [json.loads(Path(p).read_text()) for p in sm.input.stats]
+        stats = [wfcommon.read_json(p) for p in sm.input.stats]
+        rounds = [wfcommon.read_json(p) for p in sm.input.rounds]
         paper = pd.read_csv(sm.input.paper)
         scenes = {Path(p).stem: wfcommon.read_scene_yaml(p) for p in sm.input.scenes}
         headline = float(sm.params.headline)
-        angle_df = by_angle_table(stats, paper, headline, [float(t) for t in sm.params.thresholds])
-        sim_df = by_sim_table(angle_df, paper)
-        trend_df = trends(sim_df, angle_df, scenes)
+        thresholds = [float(t) for t in sm.params.thresholds]
+        angle_df = by_angle_table(stats, paper, headline, thresholds, rounds)
+        verdict_df = verdict_table(stats, paper, thresholds, scenes)
+        trend_df = trends(verdict_df, angle_df, scenes, headline)
+        counts = status_counts(angle_df)
         angle_df.to_csv(sm.output.by_angle, index=False, float_format="%.6g")
-        sim_df.to_csv(sm.output.by_sim, index=False, float_format="%.6g")
+        verdict_df.to_csv(sm.output.verdict, index=False, float_format="%.6g")
         trend_df.to_csv(sm.output.trends, index=False, float_format="%.6g")
-        Path(sm.output.md).write_text(markdown(angle_df, sim_df, trend_df, sm.params.profile, headline))
-        figure(sim_df, sm.output.figure)
+        wfcommon.write_text_atomic(sm.output.counts, json.dumps(counts, indent=1))
+        wfcommon.write_text_atomic(sm.output.md, markdown(angle_df, verdict_df, trend_df, counts, sm.params.profile, headline,
+                                                          thresholds, sm.params.cells, sm.params.targets))
+        figure_verdict(verdict_df, headline, sm.output.figure)
+        figure_thresholds(stats, [float(f) for f in sm.params.curve_thresholds], sm.output.thresholds)
+        figure_cost(angle_df, sm.output.cost)
+        print(json.dumps(counts), file=log)
         print(trend_df.to_string(), file=log)

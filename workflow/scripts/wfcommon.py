@@ -57,6 +57,12 @@ def deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
+def read_json(path) -> dict:
+    import json
+
+    return json.loads(Path(path).read_text())
+
+
 def read_scene_yaml(path) -> dict:
     raw = yaml.safe_load(Path(path).read_text())
     if not isinstance(raw, dict):

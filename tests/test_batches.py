@@ -1,0 +1,52 @@
+"""The independent batches of a run (``simcore run --batch-images``, simcore/run.py)."""
+
+import numpy as np
+import pytest
+
+from simcore.run import RunOptions, run_scene
+from simcore.scene import scene_from_dict
+from simcore.sensor import read_exr
+
+
+def _scene():
+    return scene_from_dict({
+        "name": "b", "wavelengths_nm": [460, 620], "polarisation": "both", "sensor": {"resolution": 32},
+        "mesh": {"resolution": 64},
+        "layers": [{"material": "dielectric", "ior": 1.5, "roughness": 0.3},
+                   {"material": "conductor", "metal": "gold", "roughness": 0.3}],
+    })
+
+
+def _run(tmp_path, name, workers, photons=16 * 512):
+    opts = RunOptions(theta_deg=60.0, photons=photons, seed=5, workers=workers, batch_images=True, chunk_photons=512)
+    run_scene(_scene(), opts, tmp_path / name)
+    with np.load(tmp_path / name / "batches.npz") as b:
+        return {k: b[k] for k in b}, read_exr(tmp_path / name / "sensor.exr")
+
+
+def test_batches_merge_to_the_run_and_do_not_depend_on_workers(tmp_path):
+    one, channels = _run(tmp_path, "w1", 1)
+    two, _ = _run(tmp_path, "w2", 2)
+    assert one["pol"].shape == (8, 32, 32, 2) and one["nonpol"].shape == (8, 32, 32, 2)
+    assert one["n_hit"].sum() == 16 * 512  # every photon hits at 60 degrees
+    for key in ("pol", "nonpol", "n_hit"):
+        np.testing.assert_array_equal(one[key], two[key])
+    w = one["n_hit"] / one["n_hit"].sum()
+    for mode in ("pol", "nonpol"):
+        merged = np.tensordot(w, one[mode].astype(float), axes=1)
+        for k, tag in enumerate(("460nm", "620nm")):
+            np.testing.assert_allclose(merged[..., k], channels[f"{mode}.S0.{tag}"], rtol=2e-6, atol=1e-6)
+    # the batches are not copies of one another: each slot drew its own photons
+    assert not np.array_equal(one["pol"][0], one["pol"][1])
+
+
+def test_run_without_batch_images_writes_none(tmp_path):
+    run_scene(_scene(), RunOptions(theta_deg=30.0, photons=2000, seed=1, workers=1), tmp_path / "r")
+    assert not (tmp_path / "r" / "batches.npz").exists()
+
+
+def test_bad_chunk_photons_is_one_clear_error():
+    from simcore.errors import InputError
+
+    with pytest.raises(InputError, match="--chunk-photons"):
+        RunOptions(theta_deg=30.0, chunk_photons=0).validate()

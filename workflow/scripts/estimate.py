@@ -1,0 +1,26 @@
+"""The headline interval of one campaign entry from the batches of its chunks (rule estimate)."""
+
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import wfcommon  # noqa: E402
+
+from simcore.analysis.answer import CellSpec, Targets, entry_answer  # noqa: E402
+
+sm = snakemake  # noqa: F821  (injected by Snakemake)
+with open(sm.log[0], "w") as log:
+    dirs = [Path(p).parent for p in sm.input.summaries]
+    targets = Targets(**{k: sm.params.targets[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")})
+    headline = float(sm.params.headline)
+    answer = entry_answer(dirs, wfcommon.read_json(sm.input.summaries[0]), targets, [headline],
+                          [CellSpec(kind="polar", **sm.params.cells)], headline)
+    answer["cpu_s"] = sum(float(wfcommon.read_json(p)["timing"]["total_s"] or 0.0) for p in sm.input.summaries)
+    wfcommon.write_text_atomic(sm.output[0], json.dumps(answer, indent=1))
+    lobe = answer["grids"]["polar"]["lobes"][f"{headline:g}"]
+    for q in ("adm", "mdm"):
+        if q in lobe:
+            e = lobe[q]
+            print(f"{q}: {100 * e['value']:.3f}% [{100 * e['low']:.3f}, {100 * e['high']:.3f}] "
+                  f"status={e['status']} photons_needed={e['photons_needed']}", file=log)
