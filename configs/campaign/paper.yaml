@@ -37,6 +37,7 @@ analysis:
     dtheta_deg: 2.5
     min_band_width_px: 2.0
     min_pixels: 4
+  extra_dtheta_deg: [5, 10]   # polar cells of these band widths, reported beside (cell-size dependence)
   map_grid: 64         # Cartesian grid of the maps and figures
   extra_grids: [32, 64, 128]   # Cartesian grids whose intervals are reported beside (grid dependence)
   thresholds: [0.01, 0.05, 0.10]

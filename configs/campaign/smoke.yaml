@@ -35,6 +35,7 @@ analysis:
     dtheta_deg: 10.0
     min_band_width_px: 2.0
     min_pixels: 4
+  extra_dtheta_deg: [20]   # polar cells of these band widths, reported beside (cell-size dependence)
   map_grid: 16         # Cartesian grid of the maps and figures
   extra_grids: [16, 32]   # Cartesian grids whose intervals are reported beside (grid dependence)
   thresholds: [0.01, 0.05, 0.10]

@@ -52,7 +52,7 @@ class CellSpec:
     dtheta_deg: float = 5.0
     min_band_width_px: float = 2.0
     min_pixels: int = 4
-    grid: int | None = None
+    grid: int | None = None  #: Cartesian cells per edge; for extra polar grids, their tag (the band width in degrees)
 
     def build(self, resolution: int) -> CellGrid:
         if self.kind == "polar":
@@ -65,7 +65,10 @@ class CellSpec:
 
     @property
     def label(self) -> str:
-        return "polar" if self.kind == "polar" else f"g{self.grid}"
+        """``polar`` (the headline cells), ``polar{dtheta}`` (other band widths), ``g{grid}`` (Cartesian)."""
+        if self.kind == "polar":
+            return "polar" if self.grid is None else f"polar{self.grid}"
+        return f"g{self.grid}"
 
 
 # ----------------------------------------------------------------------------- batches

@@ -15,6 +15,7 @@ rule difference:
     params:
         map_grid=ANALYSIS["map_grid"],
         extra_grids=ANALYSIS.get("extra_grids", []),
+        extra_dtheta_deg=ANALYSIS.get("extra_dtheta_deg", []),
         cells=ANALYSIS["cells"],
         thresholds=ANALYSIS["thresholds"],
         curve_thresholds=ANALYSIS["curve_thresholds"],

@@ -126,6 +126,15 @@ properties:
           minimum: 4
           maximum: 4096
         description: Cartesian grids whose intervals are reported beside the headline cells (each divides sensor.resolution)
+      extra_dtheta_deg:
+        type: array
+        default: []
+        uniqueItems: true
+        items:
+          type: integer
+          minimum: 1
+          maximum: 30
+        description: band widths (degrees) of further polar cells whose intervals are reported beside (cell-size dependence)
       thresholds:
         type: array
         minItems: 1

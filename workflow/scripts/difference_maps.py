@@ -34,7 +34,10 @@ with open(sm.log[0], "w") as log:
     first = wfcommon.read_json(chunk_dirs[0] / "summary.json")
     t = sm.params.targets
     targets = Targets(**{k: t[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")})
-    specs = [CellSpec(kind="polar", **sm.params.cells)] + [CellSpec(kind="cartesian", grid=int(g)) for g in sm.params.extra_grids]
+    cells = dict(sm.params.cells)
+    specs = [CellSpec(kind="polar", **cells)]
+    specs += [CellSpec(kind="polar", **{**cells, "dtheta_deg": float(d)}, grid=int(d)) for d in sm.params.extra_dtheta_deg]
+    specs += [CellSpec(kind="cartesian", grid=int(g)) for g in sm.params.extra_grids]
     stats["answer"] = entry_answer(chunk_dirs, first, targets, fractions, specs, headline)
     a = int(sm.params.n_angles)
     sim_targets = Targets(confidence=1.0 - (1.0 - targets.confidence) / a, rel_half_width=targets.rel_half_width,

@@ -108,7 +108,7 @@ def by_angle_table(stats, paper, headline, thresholds, rounds):
                 continue
             e = a["grids"][g]["lobes"][f"{headline:g}"]
             row.update({f"adm_{g}": e["adm"]["value"], f"adm_{g}_low": e["adm"]["low"], f"adm_{g}_high": e["adm"]["high"],
-                        f"adm_{g}_argmax_edge": e["adm"]["argmax_edge"]})
+                        f"adm_{g}_status": _status(e["adm"]), f"adm_{g}_argmax_edge": e["adm"]["argmax_edge"]})
         rows.append(row)
     return pd.DataFrame(rows).sort_values(["sim", "theta_deg"]).reset_index(drop=True)
 
@@ -320,11 +320,14 @@ def markdown(angle_df, verdict_df, trend_df, counts, profile, headline, threshol
         L.append(f"| {r.scene} | {r.theta_deg:g} | {ivs(r.max_adm, r.adm_low, r.adm_high)} | {r.adm_status} "
                  f"| {ivs(r.max_mdm, r.mdm_low, r.mdm_high)} | {r.mdm_status} | {r.photons:.3g} | {r.cpu_s:.0f} | {r.rounds} "
                  f"| {r.argmax_theta_o:.0f}°, {r.argmax_phi_o:.0f}° | {paper} |")
-    grids = [c[len("adm_"):-len("_low")] for c in angle_df.columns if c.startswith("adm_g") and c.endswith("_low")]
+    grids = [c[len("adm_"):-len("_status")] for c in angle_df.columns if c.startswith("adm_") and c.endswith("_status")
+             and c != "adm_status" and not c.startswith("adm_status")]
     if grids:
+        tally = "; ".join(f"{g}: {int((angle_df[f'adm_{g}_status'] != 'budget').sum())}" for g in grids)
         L += ["", "## Cell geometry (headline threshold)", "",
-              "The same entries on the Cartesian grids of the projected disk (cells may be slivers at the disk edge; "
-              "† = the maximum sits in such an edge cell).", "",
+              "The same entries on other cells: `polarN` = polar cells of N° bands; `gN` = the Cartesian N x N grid of the "
+              "projected disk (its edge cells are slivers; † = the maximum sits in such an edge cell). ADM answered "
+              f"(resolved or bounded) on each: polar (headline): {int((angle_df.adm_status != 'budget').sum())}; {tally}.", "",
               "| sim | θ | polar | " + " | ".join(grids) + " |", "|---|---|---|" + "---|" * len(grids)]
         for _, r in angle_df.iterrows():
             other = " | ".join(f"{ivs(r[f'adm_{g}'], r[f'adm_{g}_low'], r[f'adm_{g}_high'])}{' †' if r[f'adm_{g}_argmax_edge'] else ''}"
