@@ -39,4 +39,5 @@ rule all:
         rules.accuracy_report.output,
         rules.planner_decisions.output,
         rules.skip_savings.output,
+        rules.realisation_table.output,
     default_target: True

@@ -54,6 +54,11 @@ targets:              # what counts as an answer (docs/statistics.md)
   max_chunks: 16
   rounds: 3
   round_photons: 100000000     # ~1400 CPU-s at ~70 k photons/s: ~12 min of the 2 cores
+realisation:          # does the surface realisation matter for ADM? (rule realisation)
+  sims: [sim01, sim07]
+  theta_deg: 60
+  mesh_seeds: [7, 8, 9]
+  chunks: 4             # of simulate.photons_per_chunk each
 heitz:
   photons_per_chunk: 50000
   chunks: 4

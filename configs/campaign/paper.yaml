@@ -52,6 +52,11 @@ targets:              # what counts as an answer (docs/statistics.md)
   max_chunks: 64
   rounds: 4
   round_photons: 20000000000
+realisation:          # does the surface realisation matter for ADM? (rule realisation)
+  sims: [sim01, sim07]
+  theta_deg: 60
+  mesh_seeds: [7, 8, 9]
+  chunks: 8             # of simulate.photons_per_chunk each
 heitz:
   photons_per_chunk: 1000000
   chunks: 10

@@ -50,6 +50,11 @@ targets:              # what counts as an answer (docs/statistics.md)
   max_chunks: 4
   rounds: 2
   round_photons: 1000000
+realisation:          # does the surface realisation matter for ADM? (rule realisation)
+  sims: [sim01, sim07]
+  theta_deg: 60
+  mesh_seeds: [7, 8, 9]
+  chunks: 2             # of simulate.photons_per_chunk each
 heitz:
   photons_per_chunk: 3000
   chunks: 2

@@ -146,3 +146,45 @@ rule accuracy:
         rules.accuracy_report.output,
         rules.planner_decisions.output,
         rules.skip_savings.output,
+
+
+rule realisation:
+    """Does the surface realisation matter for ADM? One entry on independent mesh seeds (docs/statistics.md)."""
+    input:
+        scene=f"{OUT}/scenes/campaign/{{scene}}.yaml",
+    output:
+        json=f"{OUT}/accuracy/realisation/{{scene}}.json",
+    params:
+        settings=config["realisation"],
+        targets=TARGETS,
+        cells=ANALYSIS["cells"],
+        headline=ANALYSIS["headline"],
+        chunk_photons=SIM["chunk_photons"],
+        photons_per_chunk=SIM["photons_per_chunk"],
+    wildcard_constraints:
+        scene="|".join(config["realisation"]["sims"]) or "none",
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=120,
+    conda:
+        "../envs/simcore.yaml"
+    log:
+        f"{OUT}/logs/realisation/{{scene}}.log",
+    script:
+        "../scripts/realisation.py"
+
+
+rule realisation_table:
+    """The realisation study of every scene it names, as one table."""
+    input:
+        expand(f"{OUT}/accuracy/realisation/{{scene}}.json", scene=config["realisation"]["sims"]),
+    output:
+        md=report(f"{OUT}/accuracy/realisation.md", caption="../report/realisation.rst",
+                  category="4. Accuracy and cost", subcategory="surface realisation"),
+    conda:
+        "../envs/simcore.yaml"
+    log:
+        f"{OUT}/logs/realisation_table.log",
+    script:
+        "../scripts/realisation_table.py"

@@ -4,7 +4,7 @@ description: >
   any --config values). Validated at workflow start by snakemake.utils.validate.
 type: object
 additionalProperties: false
-required: [profile, outdir, simulate, mesh, sensor, campaign, analysis, targets, heitz, resources, render]
+required: [profile, outdir, simulate, mesh, sensor, campaign, analysis, targets, realisation, heitz, resources, render]
 properties:
   profile:
     type: string
@@ -208,6 +208,35 @@ properties:
         minimum: 1
         maximum: 1000000000000
         description: photons an adaptive round may add over all entries (granted cheapest answer first)
+  realisation:
+    type: object
+    additionalProperties: false
+    required: [sims, theta_deg, mesh_seeds, chunks]
+    description: the surface-realisation study (rule realisation) - one entry per scene on independent mesh seeds
+    properties:
+      sims:
+        type: array
+        items:
+          type: string
+        description: campaign scenes to study (each must be in campaign.sims)
+      theta_deg:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 90
+        description: incidence angle of the study, degrees
+      mesh_seeds:
+        type: array
+        minItems: 2
+        uniqueItems: true
+        items:
+          type: integer
+          minimum: 0
+        description: heightfield seeds (mesh.seed), one realisation each
+      chunks:
+        type: integer
+        minimum: 1
+        maximum: 1000
+        description: chunks of simulate.photons_per_chunk photons per realisation (8 batches each)
   heitz:
     type: object
     additionalProperties: false
