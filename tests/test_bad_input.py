@@ -668,7 +668,8 @@ SMOKE_TARGET = "results/merged/campaign/sim01/theta60"
 def _snakemake(workdir, *extra, timeout=300, popen=False):
     targets = [] if "--unlock" in extra else [f"{SMOKE_TARGET}/summary.json"]
     cmd = [shutil.which("snakemake") or "snakemake", *targets, "-s", str(REPO / "Snakefile"), "-d", str(workdir),
-           "--cores", "1", *extra, "--config", "profile=smoke", "outdir=results"]
+           "--cores", "1", *extra, "--config", "profile=smoke", "outdir=results",
+           "campaign={sims: {sim01: [60]}}"]  # one entry: its round-1 chunks, the checkpoint, round 2, the merge
     if popen:
         return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV, start_new_session=True)
     p = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=timeout)
@@ -715,7 +716,8 @@ def _outputs(workdir):
 @pytest.mark.skipif(shutil.which("snakemake") is None or not (REPO / "Snakefile").exists(),
                     reason="snakemake or the Snakefile is not installed here")
 def test_interrupted_snakemake_campaign_resumes_to_identical_outputs(tmp_path):
-    """Smoke profile, one scene x angle (scene -> 2 simulate chunks -> merge): a campaign killed
+    """Smoke profile, one scene x angle (scene -> 2 simulate chunks -> estimate -> the allocation
+    checkpoint -> the chunks of round 2 -> merge): a campaign killed
     (SIGKILL to snakemake and its jobs) after the first chunk, then unlocked and resumed, ends
     with the same outputs as an uninterrupted campaign."""
     clean = _campaign_dir(tmp_path, "uninterrupted")

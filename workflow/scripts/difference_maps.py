@@ -43,7 +43,8 @@ with open(sm.log[0], "w") as log:
     sim_targets = Targets(confidence=1.0 - (1.0 - targets.confidence) / a, rel_half_width=targets.rel_half_width,
                           decision_level=targets.decision_level, margin=targets.margin)
     stats["answer_sim_level"] = entry_answer(chunk_dirs, first, sim_targets, fractions, specs[:1], headline)
-    stats["answer"]["cpu_s"] = sum(float(wfcommon.read_json(d / "summary.json")["timing"]["total_s"] or 0.0) for d in chunk_dirs)
+    stats["answer"]["timing"] = {"cpu_s": sum(float(wfcommon.read_json(d / "summary.json")["timing"]["total_s"] or 0.0)
+                                              for d in chunk_dirs)}
     with wfcommon.atomic_output(sm.output.maps) as tmp:
         np.savez_compressed(tmp, wavelengths_nm=np.array(stats["wavelengths_nm"], float), **maps)
     wfcommon.write_text_atomic(sm.output.stats, json.dumps(stats, indent=1))

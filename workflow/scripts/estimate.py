@@ -16,7 +16,7 @@ with open(sm.log[0], "w") as log:
     headline = float(sm.params.headline)
     answer = entry_answer(dirs, wfcommon.read_json(sm.input.summaries[0]), targets, [headline],
                           [CellSpec(kind="polar", **sm.params.cells)], headline)
-    answer["cpu_s"] = sum(float(wfcommon.read_json(p)["timing"]["total_s"] or 0.0) for p in sm.input.summaries)
+    answer["timing"] = {"cpu_s": sum(float(wfcommon.read_json(p)["timing"]["total_s"] or 0.0) for p in sm.input.summaries)}
     wfcommon.write_text_atomic(sm.output[0], json.dumps(answer, indent=1))
     lobe = answer["grids"]["polar"]["lobes"][f"{headline:g}"]
     for q in ("adm", "mdm"):

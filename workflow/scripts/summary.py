@@ -89,7 +89,7 @@ def by_angle_table(stats, paper, headline, thresholds, rounds):
                        mdm_status=_status(head["mdm"]))
         else:
             row.update(max_mdm=np.nan, mdm_low=np.nan, mdm_high=np.nan, mdm_status="")
-        row.update(photons=a["photons"], cpu_s=a.get("cpu_s"),
+        row.update(photons=a["photons"], cpu_s=a["timing"]["cpu_s"],
                    paper_adm=float(p.paper_max_adm.iloc[0]) if len(p) else np.nan,
                    paper_mdm=float(p.paper_max_mdm.iloc[0]) if len(p) else np.nan)
         # beyond the columns: where the maximum sits, cost detail, other thresholds and grids
