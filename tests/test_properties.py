@@ -19,7 +19,7 @@ Deterministic: every test uses ``derandomize=True``.
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from simcore.optics.fresnel import (
@@ -143,11 +143,14 @@ def test_fresnel_finite_and_in_unit_interval(case):
 
 @SETTINGS
 @given(eta_and_angle())
+@example(case=(0.5 + 1e-9j, 1.0))  # total internal reflection with a trace of absorption
 def test_fresnel_agrees_with_the_papers_ab_form(case):
     eta, theta = case
     f_s, f_p = fresnel_reflectance(math.cos(theta), eta)
     a_s, a_p = fresnel_reflectance_ab(theta, 1.0, eta.real, eta.imag)
-    tol = 1e-9
+    # both formulations are accurate to rounding; near grazing incidence F depends on cos(theta)
+    # with a slope ~ 1/cos(theta), so the rounding of cos(theta) itself is amplified by that much
+    tol = 1e-12 / math.cos(theta)
     if eta.real < 1.0 and abs(theta - critical_angle_rad(eta.real)) < 1e-6:
         # at the onset of TIR, 1 - F ~ sqrt(theta - theta_c): a rounding of sin^2 (1e-16)
         # moves F by ~1e-8 in either formulation (ill-conditioned, not inaccurate)

@@ -81,8 +81,12 @@ def fresnel_reflectance_ab(theta_rad, n0, n1, k):
     s, c = np.sin(theta), np.cos(theta)
     q = n1 * n1 - k * k - (n0 * s) ** 2
     root = np.sqrt(q * q + 4.0 * n1 * n1 * k * k)
-    a = np.sqrt(np.maximum(0.5 * (root + q), 0.0))
-    b = np.sqrt(np.maximum(0.5 * (root - q), 0.0))
+    # a^2 and b^2 are (root + q)/2 and (root - q)/2; with a tiny k one of the two sums cancels
+    # catastrophically, so take the larger one from its sum and the other from a b = n1 k.
+    big = np.sqrt(0.5 * (root + np.abs(q)))
+    small = np.divide(n1 * np.abs(k), big, out=np.zeros_like(big), where=big > 0.0)
+    a = np.where(q >= 0.0, big, small)
+    b = np.where(q >= 0.0, small, big)
     f_s = ((n0 * c - a) ** 2 + b * b) / ((n0 * c + a) ** 2 + b * b)
     st = n0 * s * np.tan(theta)
     f_p = f_s * ((a - st) ** 2 + b * b) / ((a + st) ** 2 + b * b)
