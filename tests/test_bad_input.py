@@ -31,6 +31,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from needs import require_program
 from simcore import cli
 from simcore.errors import InputError
 from simcore.run import RunOptions, run_scene
@@ -667,7 +668,7 @@ SMOKE_TARGET = "results/merged/campaign/sim01/theta60"
 
 def _snakemake(workdir, *extra, timeout=300, popen=False):
     targets = [] if "--unlock" in extra else [f"{SMOKE_TARGET}/summary.json"]
-    cmd = [shutil.which("snakemake") or "snakemake", *targets, "-s", str(REPO / "Snakefile"), "-d", str(workdir),
+    cmd = [require_program("snakemake"), *targets, "-s", str(REPO / "Snakefile"), "-d", str(workdir),
            "--cores", "1", *extra, "--config", "profile=smoke", "outdir=results"]
     if popen:
         return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV, start_new_session=True)
@@ -712,8 +713,6 @@ def _outputs(workdir):
     return out
 
 
-@pytest.mark.skipif(shutil.which("snakemake") is None or not (REPO / "Snakefile").exists(),
-                    reason="snakemake or the Snakefile is not installed here")
 def test_interrupted_snakemake_campaign_resumes_to_identical_outputs(tmp_path):
     """Smoke profile, one scene x angle (scene -> 2 simulate chunks -> merge): a campaign killed
     (SIGKILL to snakemake and its jobs) after the first chunk, then unlocked and resumed, ends

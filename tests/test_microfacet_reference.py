@@ -243,8 +243,16 @@ def test_albedo_bounds():
 
 # ----------------------------------------------------------------------------- the tracer check
 ALBEDO_CASES = [(a, t) for a in (0.1, 0.3, 0.5) for t in (0.5, 1.0)]
-REPORT_CASES = [(a, t) for a in (0.75, 1.0) for t in (0.5, 1.0)]
+ROUGH_CASES = [(a, t) for a in (0.75, 1.0) for t in (0.5, 1.0)]
 PHOTONS = 200_000
+#: The tracer's single-scattering albedo on a finite Gaussian heightfield is not exactly Smith's:
+#: tracer - Smith, 2e5 photons (photon standard error 0.0002-0.0011), mesh seeds 7 / 8 / 9:
+#:   alpha 0.3, 0.5 rad: +0.0007 / +0.0016 / +0.0024;  alpha 0.5, 1 rad: +0.0023 / +0.0054 / +0.0060;
+#:   alpha 1.0, 1 rad:   +0.0195 / +0.0308 / +0.0354   (the default mesh seed is 7).
+#: The difference is a model-regime bias that grows with roughness and incidence angle, not photon
+#: noise, so each regime gets a stated budget on top of four photon standard errors.
+REGIME_BIAS = {"alpha <= 0.5": 0.005, "alpha >= 0.75": 0.03}
+PHOTON_SE_FACTOR = 4.0
 
 
 def _run_mirror(alpha, theta_rad, photons=PHOTONS, seed=1):
@@ -262,7 +270,7 @@ def _run_mirror(alpha, theta_rad, photons=PHOTONS, seed=1):
 def albedo_table():
     """Mirror runs: ~2e5 photons each, 1 worker, default mesh (the table is printed with ``-s``)."""
     rows = []
-    for alpha, theta in ALBEDO_CASES + REPORT_CASES:
+    for alpha, theta in ALBEDO_CASES + ROUGH_CASES:
         s = _run_mirror(alpha, theta)
         n = s["counters"]["hit"]
         r = s["energy"]["nonpol"]["R_single"][0]
@@ -277,12 +285,20 @@ def albedo_table():
     return rows
 
 
+def _albedo_tolerance(w):
+    regime = "alpha <= 0.5" if w["alpha"] <= 0.5 else "alpha >= 0.75"
+    return PHOTON_SE_FACTOR * w["se"] + REGIME_BIAS[regime]
+
+
 @pytest.mark.slow
-def test_tracer_single_scattering_albedo(albedo_table):
-    """SPEC/issue requirement: R_single of a mirror agrees with the Smith single-scattering albedo to 0.01 (alpha <= 0.5)."""
-    for w in albedo_table:
-        if (w["alpha"], w["theta"]) in ALBEDO_CASES:
-            assert abs(w["tracer"] - w["analytic"]) < 0.01, w
+@pytest.mark.parametrize("cases", [ALBEDO_CASES, ROUGH_CASES], ids=["alpha<=0.5", "alpha>=0.75"])
+def test_tracer_single_scattering_albedo(albedo_table, cases):
+    """R_single of a mirror against the Smith single-scattering albedo: four photon standard
+    errors plus the regime's model bias budget (``REGIME_BIAS``)."""
+    rows = [w for w in albedo_table if (w["alpha"], w["theta"]) in cases]
+    assert len(rows) == len(cases)
+    for w in rows:
+        assert abs(w["tracer"] - w["analytic"]) < _albedo_tolerance(w), (w, _albedo_tolerance(w))
 
 
 @pytest.mark.slow
@@ -341,7 +357,7 @@ def test_tracer_single_scattering_image():
 
     # tolerances from the Monte Carlo standard error only
     assert rel_l2 < 1.5 * rel_noise, (rel_l2, rel_noise)
-    assert abs(bias) < 5.0 * bias_se + 1e-12 or abs(bias) < 0.01, (bias, bias_se)
+    assert abs(bias) < 5.0 * bias_se, (bias, bias_se)
     assert np.all(rms < 5.0 * rms_expect + 1e-6), (rms, rms_expect)
     assert s3_max < 1e-12  # unpolarised input, one reflection: no circular polarisation
 

@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
-pytest.importorskip("pySCATMECH")
-pytest.importorskip("SCATPY")
+from needs import require_module  # noqa: E402
+
+require_module("pySCATMECH")
+require_module("SCATPY")
 
 from pySCATMECH.mueller import JonesMueller  # noqa: E402
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from needs import require_module
 from simcore.analysis import scatmech_compare as scm
 
 REPO = Path(__file__).resolve().parents[1]
@@ -151,8 +152,12 @@ def test_shadowing_by_exit_angle():
 
 
 # ----------------------------------------------------------------------------- references
-needs_scatmech = pytest.mark.skipif(not __import__("simcore.reference.scatmech", fromlist=["x"]).scatmech_available(),
-                                    reason="pySCATMECH not installed")
+@pytest.fixture
+def scatmech():
+    return require_module("pySCATMECH")
+
+
+needs_scatmech = pytest.mark.usefixtures("scatmech")
 SILVER_CASE = scm.ScatmechCase("silver400_t40", 0.5 + 2.1j, 0.3, 40.0, 400.0)
 
 
@@ -176,8 +181,6 @@ def test_reference_image_albedo_and_frame():
 @needs_scatmech
 def test_reference_matches_analytic_model_away_from_grazing():
     ana = scm.analytic_mueller_image(SILVER_CASE, 32, n_sub=3)
-    if ana is None:
-        pytest.skip("simcore.reference.microfacet not usable")
     ref = scm.reference_mueller_image(SILVER_CASE, 32, n_sub=3)
     r = 32
     c = -1 + (np.arange(r) + 0.5) * 2 / r

@@ -14,14 +14,17 @@ matrix) and by an out-of-plane Mueller run with s-polarised input (signs of s1, 
 import numpy as np
 import pytest
 
-pytest.importorskip("pySCATMECH")
-pytest.importorskip("SCATPY")
+from needs import require_module  # noqa: E402
+
+require_module("pySCATMECH")
+require_module("SCATPY")
 
 from pySCATMECH.mueller import JonesMueller, JonesStokes  # noqa: E402
 
 from simcore import frames  # noqa: E402
 from simcore.optics import fresnel as fr  # noqa: E402
 from simcore.optics import mueller as mu  # noqa: E402
+from simcore.reference import microfacet as mf  # noqa: E402
 from simcore.reference import scatmech as sc  # noqa: E402
 
 WL = 400.0
@@ -162,20 +165,16 @@ def test_sensor_frame_is_scatmech_xyxy_and_incident_frame_is_plus_y():
         np.testing.assert_allclose(sc.scatmech_basis(ti, 180.0, "xyxy", "incident"), [0, 1, 0], atol=1e-12)
 
 
-def test_microfacet_module_matches_scatmech_if_available():
+def test_microfacet_module_matches_scatmech():
     """The analytic model's Mueller BRDF / G2 = SCATMECH's unshadowed facet model (all 16 elements)."""
-    mf = pytest.importorskip("simcore.reference.microfacet")
-    try:
-        for n in (SILVER, 1.5):
-            for ti, to, po in GEOMETRIES:
-                m = mf.single_scatter_mueller_brdf(ti, to, po, n, ALPHA, frame="xy", g2="separable")
-                wi = -frames.incident_direction(ti)
-                wo = frames.direction_from_angles(to, po)
-                g2 = mf.g2_separable(wi, wo, ALPHA)
-                ref = sc.facet_mueller_brdf(n, ALPHA, ti, to, po, WL, shadowed=False, frame="xyxy")
-                np.testing.assert_allclose(m / g2, ref, rtol=0, atol=1e-9 * ref[0, 0], err_msg=f"{n} {(ti, to, po)}")
-    except (AttributeError, TypeError) as exc:  # pragma: no cover - module still being written
-        pytest.skip(f"simcore.reference.microfacet not usable yet: {exc}")
+    for n in (SILVER, 1.5):
+        for ti, to, po in GEOMETRIES:
+            m = mf.single_scatter_mueller_brdf(ti, to, po, n, ALPHA, frame="xy", g2="separable")
+            wi = -frames.incident_direction(ti)
+            wo = frames.direction_from_angles(to, po)
+            g2 = mf.g2_separable(wi, wo, ALPHA)
+            ref = sc.facet_mueller_brdf(n, ALPHA, ti, to, po, WL, shadowed=False, frame="xyxy")
+            np.testing.assert_allclose(m / g2, ref, rtol=0, atol=1e-9 * ref[0, 0], err_msg=f"{n} {(ti, to, po)}")
 
 
 # ----------------------------------------------------------------------------- mutations must fail

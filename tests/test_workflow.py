@@ -4,7 +4,6 @@ smoke profile, the difference statistics on synthetic images, the chunk merge, h
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -18,12 +17,10 @@ SCHEMA = REPO / "workflow" / "schemas" / "config.schema.yaml"
 sys.path.insert(0, str(REPO / "workflow" / "scripts"))
 
 import wfcommon  # noqa: E402
+from needs import require_module, require_program  # noqa: E402
 
 from simcore.analysis import difference as dif  # noqa: E402
 from simcore.analysis import merge  # noqa: E402
-
-SNAKEMAKE = shutil.which("snakemake")
-
 
 def profile(name="default"):
     cfg = yaml.safe_load((REPO / "configs" / "campaign" / f"{name}.yaml").read_text())
@@ -74,10 +71,9 @@ def test_schema_rejects_unknown_key():
 
 
 def _snakemake(*args, timeout=120):
-    return subprocess.run([SNAKEMAKE, "-n", "--nolock", "--quiet", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([require_program("snakemake"), "-n", "--nolock", "--quiet", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.skipif(SNAKEMAKE is None, reason="snakemake not installed")
 def test_workflow_reports_bad_config_clearly():
     proc = _snakemake("--config", "profile=smoke", "simulate={photons_per_chunk: 0, chunks: 2}")
     assert proc.returncode != 0
@@ -85,7 +81,6 @@ def test_workflow_reports_bad_config_clearly():
     assert "bad config" in text and "simulate.photons_per_chunk" in text and "minimum" in text
 
 
-@pytest.mark.skipif(SNAKEMAKE is None, reason="snakemake not installed")
 def test_dry_run_smoke_profile():
     proc = _snakemake("--config", "profile=smoke")
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -190,8 +185,17 @@ def test_paired_noise_floor():
 
 def test_single_scatter_check():
     f = lobe(16, 2)
-    stats, _ = dif.analyse_images(f, f * 1.1, single=(f, f.copy()))
-    assert stats["single_scatter_max_dm"] == 0.0
+    # the check reads the single-scattering pair, not the full images, and only inside the lobe
+    # (f_pol >= 1 % of its peak): a 3 % deficit in one wavelength inside, 50 % outside the lobe
+    f_non = f.copy()
+    f_non[..., 1] *= 0.97
+    tail = (f[..., 0] > 0) & (f[..., 0] < 0.005 * f[..., 0].max())
+    assert tail.any()
+    f_non[tail] *= 0.5
+    stats, _ = dif.analyse_images(f, f * 1.1, single=(f, f_non))
+    assert stats["single_scatter_max_dm"] == pytest.approx(0.03, rel=1e-12)
+    same, _ = dif.analyse_images(f, f * 1.1, single=(f, f.copy()))
+    assert same["single_scatter_max_dm"] == 0.0
 
 
 # ----------------------------------------------------------------------------- merge
@@ -269,7 +273,7 @@ def test_white_lambertian_is_white():
 
 
 def test_cmf_table_matches_colour_science():
-    pytest.importorskip("colour")
+    require_module("colour")
     from simcore.analysis import colour as col
 
     wl = [380, 460, 540, 620, 700]

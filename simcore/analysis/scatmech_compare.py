@@ -173,16 +173,13 @@ def reference_mueller_image(case: ScatmechCase, resolution: int, n_sub: int = 3,
 
 def analytic_mueller_image(case: ScatmechCase, resolution: int, n_sub: int = 3, g2: str = "height_correlated"):
     """The Beckmann-Smith single-scattering Mueller BRDF of :mod:`simcore.reference.microfacet`,
-    pixel-averaged like :func:`reference_mueller_image`; ``None`` if that module is unusable."""
-    try:
-        from ..reference import microfacet
+    pixel-averaged like :func:`reference_mueller_image`."""
+    from ..reference import microfacet
 
-        w, inside = pixel_subsamples(resolution, n_sub)
-        w = np.where(inside[..., None], w, np.array([0.0, 0.0, 1.0]))
-        d_in = microfacet.incident_directions(case.theta_i_deg)
-        m = microfacet.mueller_brdf_directions(np.broadcast_to(d_in, w.shape), w, case.n_complex, case.alpha, g2=g2)
-    except Exception:  # pragma: no cover - the module is written elsewhere and optional here
-        return None
+    w, inside = pixel_subsamples(resolution, n_sub)
+    w = np.where(inside[..., None], w, np.array([0.0, 0.0, 1.0]))
+    d_in = microfacet.incident_directions(case.theta_i_deg)
+    m = microfacet.mueller_brdf_directions(np.broadcast_to(d_in, w.shape), w, case.n_complex, case.alpha, g2=g2)
     m = np.where(inside[..., None, None], m, 0.0)
     return m.mean(axis=(2, 3))
 
@@ -572,15 +569,13 @@ def compare_runs(case: ScatmechCase, runs, scenes=None, fraction: float = 0.05, 
     result["pass"] = {k: bool(m[k]["value"] <= tol) for k, tol in TOLERANCES.items()}
     result["passed"] = all(result["pass"].values())
     result["single_vs_unshadowed"] = metrics_over_runs(estimates, unsh, mask)
-    ana = None
-    if ana_m is not None:
-        ana = rebin_image(ana_m[..., :, 0], b)
-        result["single_vs_smith_height_correlated"] = metrics_over_runs(estimates, ana, mask)
-        result["scatmech_vs_smith_height_correlated"] = lobe_metrics(ref, ana, mask)
-        # SCATMECH's own facet Mueller matrices with the height-correlated Smith G2 instead of
-        # its shadow function: isolates the shadowing model from everything else
-        g2 = np.where(unsh[..., :1] > 0, ana[..., :1] / np.where(unsh[..., :1] > 0, unsh[..., :1], 1.0), 0.0)
-        result["single_vs_scatmech_facet_x_g2hc"] = metrics_over_runs(estimates, unsh * g2, mask)
+    ana = rebin_image(ana_m[..., :, 0], b)
+    result["single_vs_smith_height_correlated"] = metrics_over_runs(estimates, ana, mask)
+    result["scatmech_vs_smith_height_correlated"] = lobe_metrics(ref, ana, mask)
+    # SCATMECH's own facet Mueller matrices with the height-correlated Smith G2 instead of
+    # its shadow function: isolates the shadowing model from everything else
+    g2 = np.where(unsh[..., :1] > 0, ana[..., :1] / np.where(unsh[..., :1] > 0, unsh[..., :1], 1.0), 0.0)
+    result["single_vs_scatmech_facet_x_g2hc"] = metrics_over_runs(estimates, unsh * g2, mask)
 
     # circular polarisation: only multiple scattering produces it from unpolarised light
     x, y, inside, _ = pixel_directions(res // b)
@@ -596,9 +591,8 @@ def compare_runs(case: ScatmechCase, runs, scenes=None, fraction: float = 0.05, 
     theta_o = np.degrees(np.arcsin(np.clip(np.hypot(x, y), 0.0, 1.0)))
     shade_mask = lobe_mask(unsh[..., 0], 0.01) & inside
     models = {"scatmech_smith": ref[..., 0]}
-    if ana_m is not None:
-        models["smith_height_correlated"] = ana[..., 0]
-        models["smith_separable"] = rebin_image(sep_m[..., 0, 0], b)
+    models["smith_height_correlated"] = ana[..., 0]
+    models["smith_separable"] = rebin_image(sep_m[..., 0, 0], b)
     mesh_imgs = None
     if all(sc is not None for sc in scenes):
         mesh_imgs = [rebin_image(mesh_unshadowed_image(groups[k][0][1], case, res, n_azimuth), b) for k in order]
@@ -613,17 +607,14 @@ def compare_runs(case: ScatmechCase, runs, scenes=None, fraction: float = 0.05, 
         "analytic": ana, "mesh_unshadowed": None if mesh_imgs is None else np.mean(mesh_imgs, axis=0),
     }
     result["_images_full"] = dict(full_mean, scatmech=ref_m[..., :, 0],
-                                  analytic=None if ana_m is None else ana_m[..., :, 0])
+                                  analytic=ana_m[..., :, 0])
     return result
 
 
 def _versions():
-    try:
-        from ..reference.scatmech import scatmech_versions
+    from ..reference.scatmech import scatmech_versions
 
-        return scatmech_versions()
-    except Exception:  # pragma: no cover
-        return {}
+    return scatmech_versions()
 
 
 def table_row(result: dict) -> dict:

@@ -127,7 +127,7 @@ def scatmech_available() -> bool:
     try:
         import pySCATMECH.brdf  # noqa: F401
         import pySCATMECH.fresnel  # noqa: F401
-    except Exception:  # ImportError, or a broken binary
+    except ImportError:  # not installed, or a broken binary (its loader raises ImportError)
         return False
     return True
 
