@@ -38,8 +38,6 @@ def xy_axis(w):
     return ex / np.linalg.norm(ex, axis=-1, keepdims=True)
 
 
-xyxy_axis = xy_axis
-
 
 def ps_axis(w):
     """``e_x = s`` of SCATMECH's psps frame for directions ``w`` (..., 3); ``+y`` at the normal."""

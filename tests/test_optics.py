@@ -13,12 +13,12 @@ from simcore.optics.fresnel import (
     refract,
 )
 from simcore.optics.mueller import (
-    apply_fresnel_mueller,
+    apply_event,
     frame_rotation,
     fresnel_mueller_matrix,
     mueller_reflect,
     mueller_refract,
-    rotate_stokes_frame,
+    rotate_stokes,
     rotation_mueller,
     stokes_is_physical,
 )
@@ -116,12 +116,12 @@ def test_refraction_mueller_energy_and_physicality():
     assert stokes_is_physical(out).all()
 
 
-def test_apply_fresnel_mueller_matches_dense_product():
+def test_apply_event_matches_dense_product():
     rng = np.random.default_rng(3)
     coeffs = mueller_reflect(rng.random(10), 0.5 + 2.1j)
     state = rng.normal(size=(10, 4, 4))
     dense = np.einsum("nij,njk->nik", fresnel_mueller_matrix(coeffs), state)
-    np.testing.assert_allclose(apply_fresnel_mueller(state, coeffs), dense, atol=1e-14)
+    np.testing.assert_allclose(apply_event(state, coeffs), dense, atol=1e-14)
 
 
 def test_frame_rotation_is_orthogonal_and_inverts():
@@ -136,13 +136,13 @@ def test_frame_rotation_is_orthogonal_and_inverts():
     r = rotation_mueller(c2, s2)
     np.testing.assert_allclose(np.einsum("nij,nkj->nik", r, r), np.broadcast_to(np.eye(4), r.shape), atol=1e-12)
     stokes = _random_stokes(rng, 100)[:, :, None]
-    there = rotate_stokes_frame(stokes, c2, s2)
-    back = rotate_stokes_frame(there, *frame_rotation(v, u, k))
+    there = rotate_stokes(stokes, c2, s2)
+    back = rotate_stokes(there, *frame_rotation(v, u, k))
     np.testing.assert_allclose(back, stokes, atol=1e-12)
     # linear polarisation along u, re-expressed in v's frame, points along +-u: s1' = cos(2 phi)
     lin = np.zeros((100, 4, 1))
     lin[:, 0] = lin[:, 1] = 1.0
-    out = rotate_stokes_frame(lin, c2, s2)
+    out = rotate_stokes(lin, c2, s2)
     np.testing.assert_allclose(out[:, 1, 0], np.sum(u * v, axis=1) ** 2 * 2 - 1, atol=1e-12)
 
 

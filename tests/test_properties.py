@@ -32,13 +32,13 @@ from simcore.optics.fresnel import (
     refract,
 )
 from simcore.optics.mueller import (
-    apply_fresnel_mueller,
+    apply_event,
     frame_rotation,
     fresnel_mueller_matrix,
     mueller_reflect,
     mueller_refract,
     plane_of_incidence_axis,
-    rotate_stokes_frame,
+    rotate_stokes,
     rotation_mueller,
 )
 
@@ -246,15 +246,15 @@ def test_chains_of_facet_events_stay_physical_and_passive(events, seed):
     for kind, (eta, theta), phi in events:
         cos_i = math.cos(theta) if theta < math.pi / 2 else 0.0
         if kind == "rotate":
-            state = rotate_stokes_frame(state, math.cos(2 * phi), math.sin(2 * phi))
-            m_state = rotate_stokes_frame(m_state, math.cos(2 * phi), math.sin(2 * phi))
+            state = rotate_stokes(state, math.cos(2 * phi), math.sin(2 * phi))
+            m_state = rotate_stokes(m_state, math.cos(2 * phi), math.sin(2 * phi))
             continue
         if kind == "reflect":
             coeffs = mueller_reflect(cos_i, eta)
         else:
             coeffs = mueller_refract(*fresnel_reflectance(cos_i, eta.real))
-        state = apply_fresnel_mueller(state, coeffs)
-        m_state = apply_fresnel_mueller(m_state, coeffs)
+        state = apply_event(state, coeffs)
+        m_state = apply_event(m_state, coeffs)
     s = state[:, :, 0]
     assert np.all(np.isfinite(s))
     assert np.all(s[:, 0] <= start + 1e-12)
@@ -315,9 +315,9 @@ def test_frame_rotation_orthogonal_invertible_composable(frames, seed):
     r_vw = rotation_mueller(*frame_rotation(v, w, k))
     r_uw = rotation_mueller(*frame_rotation(u, w, k))
     np.testing.assert_allclose(r_vw @ r, r_uw, atol=1e-9)
-    # rotate_stokes_frame applies exactly that matrix and keeps s0, s3 and the degree of polarisation
+    # rotate_stokes applies exactly that matrix and keeps s0, s3 and the degree of polarisation
     stokes = physical_stokes(np.random.default_rng(seed), 16)
-    out = rotate_stokes_frame(stokes[:, :, None], c2, s2)[:, :, 0]
+    out = rotate_stokes(stokes[:, :, None], c2, s2)[:, :, 0]
     np.testing.assert_allclose(out, stokes @ r.T, atol=1e-12)
     np.testing.assert_allclose(out[:, [0, 3]], stokes[:, [0, 3]], atol=0)
     np.testing.assert_allclose(np.linalg.norm(out[:, 1:], axis=1), np.linalg.norm(stokes[:, 1:], axis=1), atol=1e-12)

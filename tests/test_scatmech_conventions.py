@@ -149,7 +149,7 @@ def test_stokes_handedness_and_s2_sign():
     ex45 = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
     c2, s2 = mu.frame_rotation(ex, ex45, k)
     state = np.array([1.0, 0.0, 1.0, 0.0])[:, None]
-    np.testing.assert_allclose(mu.rotate_stokes_frame(state, c2, s2)[:, 0], [1, 1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(mu.rotate_stokes(state, c2, s2)[:, 0], [1, 1, 0, 0], atol=1e-12)
     np.testing.assert_allclose(mu.rotation_mueller(c2, s2) @ state[:, 0], [1, 1, 0, 0], atol=1e-12)
 
 

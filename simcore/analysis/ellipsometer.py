@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..optics.mueller import frame_rotation, rotate_stokes_frame
+from ..optics.mueller import frame_rotation, rotate_stokes
 
 ANALYSER_DEG = (0.0, 45.0, 90.0, 135.0)
 
@@ -220,7 +220,7 @@ def bin_photons(instrument: Instrument, w, ex, pol, order=None):
     w, ex, pol, order = w[idx], np.asarray(ex, float)[idx], pol[idx], order[idx]
     e_det = detector_axis(w)
     c2, s2 = frame_rotation(ex, e_det, w)
-    pol = rotate_stokes_frame(pol, c2[:, None], s2[:, None])
+    pol = rotate_stokes(pol, c2[:, None], s2[:, None])
     cosb = w @ instrument.directions().T  # (n, n_det)
     for j in range(n_det):
         for a in range(n_acc):
@@ -263,7 +263,7 @@ def mueller_from_sensor(mueller_images, instrument: Instrument) -> np.ndarray:
                 continue
             ws = w[sel]
             c2, s2 = frame_rotation(xy_axis(ws), detector_axis(ws), ws)
-            rows = rotate_stokes_frame(img[sel], c2[:, None], s2[:, None])
+            rows = rotate_stokes(img[sel], c2[:, None], s2[:, None])
             out[a, j] = rows.sum(axis=0) * area
     return out
 

@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .vectors import broadcast_rows
+
 
 @njit(cache=True, inline="always")
 def fresnel_amplitudes_scalar(cos_i, eta):
@@ -137,15 +139,9 @@ def _refract_loop(d, n, eta, out, ok):
         ok[i] = refract_scalar(d[i], n[i], eta[i], out[i])
 
 
-def _rows(*vectors):
-    """Broadcast 3-vector arrays together; return them as contiguous (N, 3) and the shape."""
-    arrays = np.broadcast_arrays(*[np.asarray(v, dtype=np.float64) for v in vectors])
-    return [np.ascontiguousarray(a).reshape(-1, 3) for a in arrays], arrays[0].shape
-
-
 def reflect(d, n):
     """Mirror direction of ``d`` about the unit normal ``n`` (either orientation): d - 2(d.n)n."""
-    (d, n), shape = _rows(d, n)
+    (d, n), shape = broadcast_rows(d, n)
     out = np.empty_like(d)
     _reflect_loop(d, n, out)
     return out.reshape(shape)
@@ -157,7 +153,7 @@ def refract(d, n, eta):
     ``n`` must face the incident side (``d.n <= 0``).  Returns ``(t, ok)``; ``ok`` is False
     under total internal reflection, where ``t`` is set to the mirror direction.
     """
-    (d, n), shape = _rows(d, n)
+    (d, n), shape = broadcast_rows(d, n)
     eta = np.ascontiguousarray(np.broadcast_to(np.asarray(eta, dtype=np.float64), shape[:-1])).ravel()
     out, ok = np.empty_like(d), np.empty(len(d), np.bool_)
     _refract_loop(d, n, eta, out, ok)

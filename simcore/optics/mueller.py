@@ -19,7 +19,7 @@ Stokes conventions (stated once; every function in the package uses them):
 
       M = 1/2 [[A, B, 0, 0], [B, A, 0, 0], [0, 0, C, -S], [0, 0, S, C]]
 
-  and is carried as the tuple ``(A, B, C, S)``; :func:`apply_fresnel_mueller` applies it
+  and is carried as the tuple ``(A, B, C, S)``; :func:`apply_event` applies it
   without forming 4x4 matrices.  States have shape ``(..., 4, m)``: ``m = 1`` for a Stokes
   vector, ``m = 4`` for an accumulated Mueller matrix (columns = input states).
 """
@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .fresnel import _rows, fresnel_amplitudes_scalar
+from .fresnel import fresnel_amplitudes_scalar
+from .vectors import broadcast_rows
 from ..kernel_cache import drop_stale
 from . import fresnel as _fresnel
 
@@ -111,7 +112,7 @@ def fresnel_mueller_matrix(coeffs):
 
 @njit(cache=True, inline="always")
 def rotate_stokes_scalar(x, c2, s2, out):
-    """``out = R(c2, s2) @ x`` for ``x``: (4, m) (see :func:`rotate_stokes_frame`); ``out`` may be ``x``."""
+    """``out = R(c2, s2) @ x`` for ``x``: (4, m) (see :func:`rotate_stokes`); ``out`` may be ``x``."""
     for j in range(x.shape[1]):
         x1 = c2 * x[1, j] + s2 * x[2, j]
         x2 = c2 * x[2, j] - s2 * x[1, j]
@@ -122,7 +123,7 @@ def rotate_stokes_scalar(x, c2, s2, out):
 def apply_event_scalar(x, c2, s2, a, b, c, s, out):
     """``out = 1/2 [[a,b,0,0],[b,a,0,0],[0,0,c,-s],[0,0,s,c]] @ R(c2, s2) @ x`` for ``x``: (4, m).
 
-    ``R`` is the frame rotation of :func:`rotate_stokes_frame`; ``out`` may be ``x``.
+    ``R`` is the frame rotation of :func:`rotate_stokes`; ``out`` may be ``x``.
     """
     rotate_stokes_scalar(x, c2, s2, out)
     for j in range(x.shape[1]):
@@ -139,11 +140,11 @@ def _apply_event_loop(x, c2, s2, a, b, c, s, out):
         apply_event_scalar(x[i], c2[i], s2[i], a[i], b[i], c[i], s[i], out[i])
 
 
-def apply_fresnel_mueller(state, coeffs, scale=1.0, rotation=None):
+def apply_event(state, coeffs, scale=1.0, rotation=None):
     """Return ``scale * M @ R @ state`` for Fresnel coefficients ``(A, B, C, S)``.
 
     ``state``: ``(..., 4, m)``; each coefficient, ``scale`` and the optional
-    ``rotation = (cos 2phi, sin 2phi)`` (applied first, see :func:`rotate_stokes_frame`)
+    ``rotation = (cos 2phi, sin 2phi)`` (applied first, see :func:`rotate_stokes`)
     broadcast against ``state``'s leading axes ``(...)``.  ``scale`` folds in the importance
     weight ``1/p`` of a sampled event.
     """
@@ -193,13 +194,13 @@ def frame_rotation(e_x_old, e_x_new, k):
     Both axes are unit and perpendicular to ``k``; ``phi`` is measured about ``k``
     (``cos phi = old.new``, ``sin phi = (old x new).k``).  No trigonometric calls.
     """
-    (u, v, k), shape = _rows(e_x_old, e_x_new, k)
+    (u, v, k), shape = broadcast_rows(e_x_old, e_x_new, k)
     c2, s2 = np.empty(len(u)), np.empty(len(u))
     _frame_rotation_loop(u, v, k, c2, s2)
     return c2.reshape(shape[:-1]), s2.reshape(shape[:-1])
 
 
-def rotate_stokes_frame(state, cos_2phi, sin_2phi):
+def rotate_stokes(state, cos_2phi, sin_2phi):
     """Re-express Stokes vectors / Mueller rows in a frame rotated by ``phi`` about ``k``.
 
     ``s1' = cos2phi s1 + sin2phi s2``, ``s2' = -sin2phi s1 + cos2phi s2``; ``s0, s3`` unchanged
@@ -246,7 +247,7 @@ def plane_of_incidence_axis(d, n, fallback):
     ``fallback`` must already be perpendicular to ``d`` (the photon's current ``e_x``), so
     normal incidence needs no frame rotation.
     """
-    (d, n, fallback), shape = _rows(d, n, fallback)
+    (d, n, fallback), shape = broadcast_rows(d, n, fallback)
     out = np.empty_like(d)
     _plane_of_incidence_axis_loop(d, n, fallback, out)
     return out.reshape(shape)
