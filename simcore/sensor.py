@@ -21,10 +21,9 @@ Channel names (``{wl}`` like ``540nm``; ``lower.`` prefixes the lower sensor):
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
+
+from .io import atomic_path
 
 ORDERS = ("single", "multi")
 
@@ -84,15 +83,12 @@ def exr_channels(images, wavelengths_nm) -> dict:
 
 
 def write_exr(path, channels: dict):
-    """Write channels atomically (temporary name in the same folder, then rename)."""
+    """Write channels atomically (:func:`simcore.io.atomic_path`)."""
     import OpenEXR
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    with OpenEXR.File(header, {k: np.ascontiguousarray(v) for k, v in channels.items()}) as f:
+    with atomic_path(path) as tmp, OpenEXR.File(header, {k: np.ascontiguousarray(v) for k, v in channels.items()}) as f:
         f.write(str(tmp))
-    os.replace(tmp, path)
 
 
 def read_exr(path) -> dict:

@@ -54,10 +54,10 @@ import json
 import math
 import warnings
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 
+from .. import io
 from ..sensor import pixel_directions
 
 __all__ = [
@@ -660,18 +660,4 @@ def table_row(result: dict) -> dict:
 
 def write_json(path, result: dict):
     """Write a :func:`compare_runs` result (without images) atomically."""
-    path = Path(path)
-    data = {k: v for k, v in result.items() if not k.startswith("_")}
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=_json_default))
-    tmp.replace(path)
-
-
-def _json_default(obj):
-    if isinstance(obj, (np.generic,)):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, complex):
-        return [obj.real, obj.imag]
-    raise TypeError(type(obj).__name__)
+    io.write_json(path, {k: v for k, v in result.items() if not k.startswith("_")})

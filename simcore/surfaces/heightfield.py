@@ -28,6 +28,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from ..io import atomic_path
+
 
 @dataclass(frozen=True)
 class HeightfieldSpec:
@@ -98,7 +100,7 @@ def default_cache_dir() -> Path:
 def cached_heightfield(spec: HeightfieldSpec, cache_dir: Path | None = None) -> np.ndarray:
     """:func:`beckmann_heightfield`, memoised on disk by the spec's parameters.
 
-    Writes are atomic (temporary name, then rename), so concurrent workers never read a
+    Writes are atomic (:func:`simcore.io.atomic_path`), so concurrent workers never read a
     partial file.  Set ``SIMCORE_CACHE`` to move the cache; pass ``cache_dir=False`` to skip it.
     """
     if cache_dir is False:
@@ -113,9 +115,8 @@ def cached_heightfield(spec: HeightfieldSpec, cache_dir: Path | None = None) -> 
     heights = beckmann_heightfield(spec)
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp.npy")
-        np.save(tmp, heights)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            np.save(tmp, heights)
     except OSError:
         pass  # a read-only cache is not an error: the heights are still returned
     return heights
