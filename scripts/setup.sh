@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 PIP="$PY -m pip install --quiet --disable-pip-version-check"
-if ! $PY -c "import embreex, OpenEXR, numba, pySCATMECH, snakemake, pytest, hypothesis, refractiveindex, colour" >/dev/null 2>&1; then
+if ! $PY -c "import embreex, OpenEXR, numba, pySCATMECH, snakemake, pytest, pytest_randomly, hypothesis, refractiveindex, colour" >/dev/null 2>&1; then
   $PIP "numpy>=1.26"
   $PIP -e ".[workflow,scatmech,test]"
 else
