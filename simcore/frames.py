@@ -1,19 +1,6 @@
-"""Fixed polarisation reference frames over the hemisphere (world frame: z = mean normal).
+"""World directions and the fixed polarisation frames over the sphere (xyxy and psps).
 
-Directions use the world convention of the package: incident light propagates along
-``d_i = (sin t_i, 0, -cos t_i)`` (it arrives from azimuth 180 deg, so the specular direction
-has ``phi_o = 0``), and an exit direction is ``w_o = (sin t cos p, sin t sin p, cos t)``.
-
-* ``xy`` frame = SCATMECH's "xyxy" (the sensor's storage frame; see
-  ``docs/scatmech_conventions.md``): at the normal ``e_x = -y, e_y = +x``, carried to ``w``
-  by the minimal rotation about ``z x w``:
-  ``e_x = (s_p c_p (1 - c_t), -(c_p^2 + c_t s_p^2), s_t s_p)``.  For the incident beam
-  (arriving from azimuth 180 deg) it is ``+-y`` like psps.  Downward directions use the
-  mirror image (z -> -z) of the upward construction.  Continuous except at the nadir.
-* ``ps`` frame = SCATMECH's "psps": ``e_x = s = normalise(z x w)``; at the normal ``+y``.
-
-Stokes vectors do not change when ``e_x`` flips sign, so both frames are fixed up to that
-irrelevant sign.
+Definitions, closed forms and signs: docs/conventions.md, sections 1 and 5.
 """
 
 from __future__ import annotations

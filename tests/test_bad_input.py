@@ -1,4 +1,4 @@
-"""Bad input (SPEC §9; issue "Hard cases and bad input", item 3).
+"""Bad input: one clear line per error, and no half-written output.
 
 * Every scene field and CLI flag out of range gets exactly one line on stderr,
   ``simcore: error: FIELD: problem (allowed: RANGE)``, exit status 2, no traceback, and no

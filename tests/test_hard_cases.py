@@ -1,4 +1,4 @@
-"""Tracer hard cases (SPEC §8; issue "Hard cases and bad input", item 2).
+"""Tracer hard cases: degenerate geometries and materials.
 
 Every case runs small simulations and checks the same invariants:
 

@@ -54,7 +54,7 @@ def test_total_internal_reflection():
 
 
 def test_conductor_value_and_ab_form():
-    # gold, Johnson & Christy at 670 nm (SPEC §2): 0.1377 + 3.7917i; closed form of the paper
+    # gold, Johnson & Christy at 670 nm: 0.1377 + 3.7917i; closed form of the paper (eqs. 1-2, 5-6)
     n, k = 0.1377, 3.7917
     theta = np.radians(np.linspace(0.0, 89.0, 90))
     f_s, f_p = fresnel_reflectance(np.cos(theta), complex(n, k))

@@ -1,4 +1,4 @@
-"""Property-based checks of the optics (SPEC §8; issue "Hard cases and bad input", item 1).
+"""Property-based checks of the optics (conventions: docs/conventions.md).
 
 Over random relative indices ``eta = n + ik`` with ``n`` in [0.1, 4] and ``k`` in [0, 10]
 (exactly 0 and tiny values included) and angles that include exactly 0, Brewster's angle,

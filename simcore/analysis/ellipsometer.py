@@ -1,4 +1,4 @@
-"""A virtual ellipsometer (paper §4.4, Figs. 7-9; SPEC §7 "Ellipsometry").
+"""A virtual ellipsometer (paper §4.4, Figs. 7-9).
 
 The instrument the paper measured with (Accurion Nanofilm EP3, 670 nm) has a polariser and a
 compensator on the source arm, so it can send any polarisation state, and a rotating analyser
@@ -6,28 +6,20 @@ compensator on the source arm, so it can send any polarisation state, and a rota
 of the reflected Stokes vector.  Both arms move in the plane of incidence.  For each pair of arm
 angles the paper sent the six canonical states and read the analyser at 0, 45, 90 and 135 deg.
 
-Frames (the ellipsometer frame)
-    Both arms use the psps frame of their beam *in the plane of incidence*: ``e_x = s = +y``
-    (perpendicular to the plane of incidence, the world y axis) and ``e_y = p = k x s``:
-    incident beam ``k = (sin t_i, 0, -cos t_i)``, ``p = (cos t_i, 0, sin t_i)``; exit beam
-    ``k = (sin t_o, 0, cos t_o)``, ``p = (-cos t_o, 0, sin t_o)``.  A polariser or analyser
-    angle ``psi`` is measured from ``s`` towards ``p``: 0 deg = s (TE), 90 deg = p (TM).
-    Exit angles are signed: ``t_o > 0`` on the specular side (azimuth 0), ``t_o < 0`` on the
-    side of the source (azimuth 180 deg); the frame ``s = +y`` is continuous through the normal.
-    The simulator's Mueller columns refer to the incident beam's xyxy frame, ``e_x = -y``:
-    the same axis up to a sign, which no Stokes vector sees, so they are already psps columns.
+Frames
+    The ellipsometer frame (psps of the plane of incidence, ``s = +y``; signed exit angles;
+    polariser and analyser angles from ``s`` towards ``p``) and the simulator's sensor frames
+    are defined in docs/conventions.md, sections 5 and 6.  The simulator's Mueller columns
+    (incident xyxy, ``e_x = -y``) are already psps columns up to a sign no Stokes vector sees.
     Its rows refer to each photon's exit xyxy frame; :func:`bin_photons` rotates every photon
     into ``e = normalise(s - (s . w) w)`` (the detector's fixed s axis projected on the plane
     normal to the photon's own direction ``w``), and :func:`mueller_from_sensor` does the same
     per sensor pixel.
 Input states (:data:`INPUT_STATES`, Stokes vectors in the incident psps frame)
     linear 0, 45, 90, 135 deg: ``(1, cos 2chi, sin 2chi, 0)``; ``lcp = (1, 0, 0, +1)`` and
-    ``rcp = (1, 0, 0, -1)``.  The project's ``s3`` is SCATMECH's: ``s3 > 0`` when the field turns
-    from ``e_x = s`` towards ``e_y = p``, counter-clockwise seen looking back at the source;
-    SCATMECH calls ``(1, 0, 0, 1)`` "LCP" and so does this module (it is left-handed in Born &
-    Wolf's optics convention and positive helicity; IEEE engineering usage would call it right-
-    handed).  Behind a polariser at 45 deg, a quarter-wave plate with its fast axis along ``s``
-    makes ``lcp`` (time dependence ``exp(-i w t)``).
+    ``rcp = (1, 0, 0, -1)``, named as SCATMECH names them (the sign of ``s3``:
+    docs/conventions.md, section 3).  Behind a polariser at 45 deg, a quarter-wave plate with
+    its fast axis along ``s`` makes ``lcp``.
 Analyser
     ``I(psi) = 1/2 (S0 + S1 cos 2psi + S2 sin 2psi)`` in the exit frame; from the four readings
     ``S0 = (I0 + I45 + I90 + I135)/2`` (least squares; = I0 + I90 = I45 + I135 for an ideal

@@ -1,17 +1,8 @@
 """Fresnel equations and specular directions at a smooth facet.
 
-Conventions (used by every function here and by :mod:`simcore.optics.mueller`):
-
-* ``cos_i`` is the cosine between the *reversed* incident direction and the facet normal
-  ``n`` that faces the incident side (so ``0 <= cos_i <= 1``).
-* ``eta = n2 / n1`` is the relative index of the second medium; it may be complex,
-  ``n2 = n + i k`` with ``k >= 0`` (time convention ``exp(-i w t)``, so ``k > 0`` absorbs).
-* Amplitude coefficients follow Born & Wolf: both the incident and the outgoing wave use the
-  basis ``(s, p, k)`` with ``s = normalise(d x n)`` and ``p = k x s``.  With this basis
-  ``r_p = -r_s`` at normal incidence and a perfect conductor has ``r_s = -1, r_p = +1``.
-* ``cos_t = sqrt(1 - sin_i^2 / eta^2)`` on the principal branch, which has ``Im >= 0``
-  for absorbing media and for total internal reflection (an evanescent wave decaying
-  away from the interface).
+Conventions (the angle ``cos_i``, the relative index ``eta = n2 / n1 = n + ik`` under
+``exp(-i w t)``, Born & Wolf's ``(s, p, k)`` basis, the branch of ``cos_t``):
+docs/conventions.md, sections 2 and 4.
 """
 
 from __future__ import annotations

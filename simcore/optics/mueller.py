@@ -1,27 +1,10 @@
 """Mueller calculus for smooth-facet reflection and refraction, with reference-frame tracking.
 
-Stokes conventions (stated once; every function in the package uses them):
-
-* A Stokes vector ``(s0, s1, s2, s3)`` is defined relative to a unit axis ``e_x``
-  perpendicular to the propagation direction ``k``; ``e_y = k x e_x`` so that
-  ``(e_x, e_y, k)`` is right-handed.  With the field ``E = E_x e_x + E_y e_y`` (complex
-  amplitudes, time convention ``exp(-i w t)``):
-  ``s0 = |E_x|^2 + |E_y|^2``, ``s1 = |E_x|^2 - |E_y|^2``, ``s2 = 2 Re(E_x E_y*)``,
-  ``s3 = 2 Im(E_x* E_y)`` (= ``STOKES_S3_SIGN * 2 Im(E_x E_y*)``): ``s3 > 0`` when the field
-  turns from ``e_x`` towards ``e_y`` in time, counter-clockwise as seen looking back at the
-  source; SCATMECH's convention and name ("LCP" for ``(1, 0, 0, 1)``).
-  ``s1 > 0`` is linear along ``e_x``; ``s2 > 0`` linear along ``(e_x + e_y)/sqrt 2``.
-* At a facet the plane-of-incidence frame is ``e_x = s = normalise(d x n)`` for the
-  incident and the outgoing wave alike (``e_y = p = k x s``), which is the basis of the
-  Born & Wolf amplitude coefficients of :mod:`simcore.optics.fresnel`.
-* A Fresnel Mueller matrix has the block form (paper eq. 7, Collett, *Field Guide to
-  Polarization*, eq. for a reflecting/refracting interface)::
-
-      M = 1/2 [[A, B, 0, 0], [B, A, 0, 0], [0, 0, C, -S], [0, 0, S, C]]
-
-  and is carried as the tuple ``(A, B, C, S)``; :func:`apply_event` applies it
-  without forming 4x4 matrices.  States have shape ``(..., 4, m)``: ``m = 1`` for a Stokes
-  vector, ``m = 4`` for an accumulated Mueller matrix (columns = input states).
+The Stokes basis and the sign of ``s3`` (:data:`STOKES_S3_SIGN`), the facet's s/p frame, the
+``(A, B, C, S)`` block form of a Fresnel Mueller matrix and the sense of a frame rotation:
+docs/conventions.md, sections 3 and 4.  Each array function here broadcasts its ``*_scalar``
+twin, which the tracer's compiled kernel calls directly.  States have shape ``(..., 4, m)``:
+``m = 1`` for a Stokes vector, ``m = 4`` for an accumulated Mueller matrix.
 """
 
 from __future__ import annotations
@@ -36,7 +19,7 @@ from . import fresnel as _fresnel
 
 drop_stale(__file__, _fresnel.__file__)  # the kernels below inline fresnel_amplitudes_scalar
 
-#: Handedness of ``s3`` (see module docstring); agrees with NIST SCATMECH (pinned by tests).
+#: Handedness of ``s3``: ``s3 = STOKES_S3_SIGN * 2 Im(E_x E_y*)`` (docs/conventions.md, section 3).
 STOKES_S3_SIGN = -1.0
 
 

@@ -18,19 +18,12 @@ References
   transmitted ray escapes below with ``(1 - C)^Lambda(wo)``; integrating over ``C`` gives
   ``G2 = B(1 + Lambda(wi), 1 + Lambda(wo))``, the Beta function).
 
-Conventions (those of :mod:`simcore.frames`)
---------------------------------------------
-* World frame: ``z`` = mean surface normal.  The incident beam *propagates* along
-  ``d_i = (sin t_i, 0, -cos t_i)``; ``w_i = -d_i`` points to the light.  An exit direction of
-  reflection is ``w_o = (sin t_o cos p_o, sin t_o sin p_o, cos t_o)`` (``p_o = 0`` is the
-  specular half-plane).  For transmission ``t_o`` is measured from the *downward* normal:
-  ``w_o = (sin t_o cos p_o, sin t_o sin p_o, -cos t_o)`` (the propagation direction of the
-  transmitted light; the lower sensor shares the ``(x, y)`` layout).
-* Roughness: Beckmann ``alpha`` (per-axis slope standard deviation ``alpha / sqrt 2``), as in
-  the heightfields of :mod:`simcore.surfaces.heightfield`; anisotropic ``(alpha_x, alpha_y)``
-  along the world ``x`` and ``y`` axes.
-* ``eta`` = index of the medium below relative to the medium above (complex for conductors,
-  :data:`simcore.materials.MIRROR_ETA` for the 100 % mirror).
+Conventions
+-----------
+* Directions, the roughness ``alpha`` (``(alpha_x, alpha_y)`` along the world axes), ``eta``
+  (the medium below relative to the one above; :data:`simcore.materials.MIRROR_ETA` for the
+  100 % mirror) and the frames: docs/conventions.md.  For transmission ``t_o`` is measured from
+  the downward normal.
 * Fresnel factors come from :mod:`simcore.optics.mueller` / :mod:`simcore.optics.fresnel` (never
   re-derived here), evaluated at the half-vector angle ``cos t_d = w_i . h``.
 * BRDF/BTDF values are per steradian for unit incident flux, exactly what the sensor images

@@ -1,84 +1,12 @@
 """Adapter to NIST SCATMECH (through pySCATMECH) in the project's world conventions.
 
 Everything numerical here is computed by SCATMECH itself (pySCATMECH 0.1.10, which bundles
-SCATMECH 7.23); this module only converts units, angles and frames.  See also
-``docs/scatmech_conventions.md``.
-
-Our world frame
----------------
-``z`` is the mean surface normal.  Incident light propagates along
-``d_i = (sin ti, 0, -cos ti)`` (it comes from azimuth 180 deg, the specular direction is at
-``phi_o = 0``).  An exit direction is ``w_o = (sin to cos po, sin to sin po, cos to)``.  A Stokes
-vector is given relative to a unit axis ``e_x`` perpendicular to the propagation direction ``k``,
-with ``e_y = k x e_x`` (so ``(e_x, e_y, k)`` is right-handed): ``S1 > 0`` is linear along ``e_x``,
-``S2 > 0`` linear along ``(e_x + e_y)/sqrt2``.
-
-SCATMECH's conventions, as found (sources in brackets)
-------------------------------------------------------
-Time and index [pages.nist.gov/SCATMECH/docs/convent.htm]: fields vary as ``exp(-i w t)``, so an
-absorbing medium has ``n + i k`` with ``k > 0`` (silver at 400 nm: ``0.5 + 2.1i``).  Checked:
-SCATMECH's normal-incidence ``r_s`` for ``0.5 + 2.1i`` is ``(1 - n)/(1 + n) = -0.5495 - 0.6306i``.
-
-Jones/Stokes [convent.htm; pySCATMECH ``mueller.JonesStokes``/``JonesMueller``]: a Jones vector
-``(E1, E2)`` is taken in a right-handed basis ``{e1, e2, k}`` (``{s, p, k}`` for surfaces) and
-``S0 = |E1|^2 + |E2|^2``, ``S1 = |E1|^2 - |E2|^2``, ``S2 = 2 Re(E1* E2)``, ``S3 = 2 Im(E1* E2)``.
-(1,1,0,0) is s, (1,-1,0,0) p, (1,0,1,0) along s+p, (1,0,0,1) is what SCATMECH calls LCP: with
-``exp(-i w t)``, ``(1, i)`` gives ``E(t) = e1 cos wt + e2 sin wt``, i.e. the field turns from ``e1``
-towards ``e2`` (counter-clockwise seen looking back towards the source; positive helicity).  So
-``S3 > 0`` <=> rotation from ``e_x`` to ``e_y`` in time.  Our frames take ``e_x = e1``,
-``e_y = e2`` and inherit these signs unchanged.
-
-Angles [docs/BRDF_Model.htm; code/facet.cpp, code/brdf.cpp]: ``thetai`` is the polar angle of
-the direction *to the source*, the incident wave vector being ``k_i = (sin ti, 0, -cos ti)`` --
-exactly our ``d_i``; ``thetas, phis`` are the polar/azimuthal angles of the scattered direction,
-``k_s = (sin ts cos ps, sin ts sin ps, cos ts)``, ``phis`` measured right-handed about the normal
-from the plane of incidence, specular at ``phis = 0``.  So the mapping is the identity (in radians
-for pySCATMECH).  ``rotation`` is a counter-clockwise rotation of the *sample* about ``z`` (the
-slope components are evaluated in the sample frame rotated by it); it is irrelevant for the
-isotropic Gaussian slopes used here and always 0.  Directions with ``thetas >= 90 deg`` (or
-``thetai >= 90 deg``) return an all-zero matrix.
-
-Polarisation bases [code/brdf.cpp ``convert``, code/mueller.cpp ``GetBasisVectorsSP/XY``;
-checked numerically, see tests/test_scatmech_adapter.py]:
-
-* ``psps`` (default of SCATMECH) for any direction ``k``: ``e1 = s = unit(z x k)``,
-  ``e2 = p = unit(k x s)``; if ``k`` is along ``z``: ``s = y``.  For our incident beam ``s = +y``;
-  for an exit direction ``s = (-sin po, cos po, 0)``, which flips sign across the normal.
-* ``xyxy``: incident basis identical to ``psps`` (``e1 = +y``).  Scattered basis: SCATMECH builds
-  ``x = -p cos po - s sin po`` (for upward ``k``) and ``y = unit(x x k)``, and uses ``e1 = y``,
-  ``e2 = x``.  In closed form, with ``c = cos po, s = sin po``::
-
-      e1 = ( s c (1 - cos to), -(c^2 + cos to s^2),  sin to s )
-      e2 = ( s^2 + cos to c^2,  -s c (1 - cos to),  -sin to c )
-
-  i.e. ``(e1, e2) = (-y, +x)`` at the normal carried to ``w_o`` by the minimal rotation about
-  ``z x w_o``; continuous through the normal.  In the plane of incidence ``e1 = -y`` on both
-  sides, so ``xyxy = -psps`` for ``phi_o = 0`` and ``xyxy = +psps`` for ``phi_o = 180``.  (Older
-  SCATMECH releases rotated ``psps`` by ``-phis`` without the overall sign; Stokes vectors and
-  Mueller matrices are unchanged by the sign, Jones matrices flip.)
-* ``plane`` (supported in :func:`facet_mueller_brdf`): ``e1 = unit(k_i x k_s)`` for both beams.
-
-Mueller matrix BRDF [docs/BRDF_Model.htm]: ``Mueller`` returns the Mueller-matrix BRDF in
-sr^-1 (``S_out = M S_in`` as radiance per incident irradiance), so ``m00`` is the ordinary
-BRDF for unpolarised light and an unpolarised detector.
-
-Facet model and roughness [docs/sdf.htm, code/facet.cpp, code/torrspar.cpp]:
-``Gaussian_Slope_Distribution_Function`` has one parameter ``s``, "the root-mean-square of the
-surface slope" (the 2-D slope magnitude); its density is
-``p(zx, zy) = exp(-(zx^2 + zy^2)/s^2) / (pi s^2)``.  That is exactly the Beckmann slope density
-with roughness ``alpha`` (per-axis std ``alpha/sqrt2``), so **s = alpha**.  ``Facet_BRDF_Model``
-then gives ``m00 = F(iota) D(h) / (4 cos ti cos to)`` with
-``D(h) = exp(-tan^2 th/alpha^2)/(pi alpha^2 cos^4 th)`` and no extra factor (the facet area
-projection ``cos(iota)/cos(ti)`` and the Jacobian ``1/(4 cos iota)`` combine to it).
-``Shadowed_Facet_BRDF_Model`` multiplies this by a shadow function (SCATMECH default:
-``Torrance_Sparrow_Shadow_Function``, V-grooves).  ``Smith_Shadow_Function`` has parameter ``w``,
-documented as "RMS surface slope" but used as the *per-axis* slope std:
-``S(t) = (1 - erfc(mu/(w sqrt2))/2) / (1 + Lambda)``, ``mu = cot t``,
-``Lambda = (sqrt(2/pi) (w/mu) exp(-mu^2/(2 w^2)) - erfc(mu/(w sqrt2)))/2``, and
-``f = S(ti) S(to)`` (uncorrelated).  With **w = alpha/sqrt2** this ``Lambda`` is the Beckmann
-Smith ``Lambda``, but ``S`` carries an extra numerator ``1 - erfc(a)/2`` (``a = cot t/alpha``)
-compared with the microfacet ``G1 = 1/(1 + Lambda)``: it matters only near grazing
-(for alpha = 0.3: 0.997 at t = 60 deg, 0.957 at 70 deg, 0.797 at 80 deg).
+SCATMECH 7.23); this module only converts units, angles and frames.  simcore's own conventions
+are in docs/conventions.md; how SCATMECH's (time and index, Stokes signs, angles, the psps /
+xyxy / plane bases, the BRDF normalisation) map onto them, with sources and the numerical
+checks, is in docs/scatmech_conventions.md.  In short: the angle mapping is the identity (in
+radians for pySCATMECH, the wavelength in micrometres), the Gaussian slope parameter is
+``sdf.s = alpha`` and the Smith shadow parameter is ``shadow.w = alpha / sqrt 2``.
 """
 
 from __future__ import annotations
