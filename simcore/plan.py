@@ -24,24 +24,32 @@ from .scene import Scene
 
 @dataclass
 class Skip:
-    effect: str
-    reason: str
-    exact: bool = True
+    """One effect the run does not simulate."""
+
+    effect: str  # what is skipped, e.g. "lower sensor image"
+    reason: str  # why, in one sentence (printed by ``simcore plan`` and kept in summary.json)
+    exact: bool = True  # True: the skip cannot change any requested output
+    #: for an approximate skip, the bound on the largest difference magnitude it can cause
+    #: (the pilot's estimate plus its noise allowance); 0 for exact skips
     error_bound: float | None = 0.0
 
 
 @dataclass
 class Plan:
-    wavelengths_nm: tuple
-    traced_channels: int
-    polarised: bool
-    nonpolarised: bool
-    mueller: bool
-    lower_sensor: bool
-    random_azimuth: bool
-    inter_layer: bool
-    skipped: list = field(default_factory=list)
-    simulated: list = field(default_factory=list)
+    """What one run simulates, derived from the scene and the requested outputs (:func:`make_plan`)."""
+
+    wavelengths_nm: tuple  # every output wavelength, in nm
+    traced_channels: int  # wavelength channels traced (1 when no material depends on wavelength)
+    polarised: bool  # carry a polarised state (Stokes vector or Mueller matrix)
+    nonpolarised: bool  # carry the non-polarised scalar intensity on the same paths
+    mueller: bool  # the polarised state is a full Mueller matrix (every input state), not a Stokes vector
+    lower_sensor: bool  # record the lower (transmission) sensor image
+    random_azimuth: bool  # rotate each photon by a random azimuth (isotropic scenes only)
+    inter_layer: bool  # more than one interface: transport between the layers
+    skipped: list = field(default_factory=list)  # :class:`Skip` entries
+    simulated: list = field(default_factory=list)  # one sentence per simulated effect
+    #: the pilot's decision and estimate when an approximate skip was considered (see
+    #: :mod:`simcore.pilot`); None when no tolerance was given
     pilot: dict | None = None
 
     @property

@@ -38,9 +38,11 @@ DEFAULT_RESOLUTION_RANGE = (256, 2048)
 
 @dataclass(frozen=True)
 class Layer:
+    """One rough interface; the material is the medium below it."""
+
     material: Material
-    alpha_x: float
-    alpha_y: float
+    alpha_x: float  # Beckmann roughness along the world x axis (per-axis slope std alpha / sqrt 2)
+    alpha_y: float  # Beckmann roughness along the world y axis
 
     @property
     def isotropic(self) -> bool:
@@ -53,24 +55,30 @@ class Layer:
 
 @dataclass(frozen=True)
 class MeshOptions:
-    size: float | None = None
-    resolution: tuple[int, ...] | None = None  # one per layer, or None for the default
-    waves: int = 1000
-    seed: int = 7
+    """How the layers' heightfields are sampled."""
+
+    size: float | None = None  # patch edge in height units; None: :meth:`Scene.patch_size`
+    resolution: tuple[int, ...] | None = None  # grid points per edge, one per layer; None: the default
+    waves: int = 1000  # random cosines summed per heightfield
+    seed: int = 7  # layer i uses the heightfield seed 1000 * seed + i
 
 
 @dataclass(frozen=True)
 class SensorOptions:
-    resolution: int = 256
-    lower: bool = False
+    """The hemisphere sensor (layout: docs/conventions.md, section 6)."""
+
+    resolution: int = 256  # pixels per image edge
+    lower: bool = False  # also record the lower (transmission) hemisphere
 
 
 @dataclass(frozen=True)
 class Scene:
-    name: str
-    layers: tuple[Layer, ...]
-    wavelengths_nm: tuple[float, ...] = DEFAULT_WAVELENGTHS_NM
-    polarisation: str = "both"
+    """A layer stack under vacuum and what to record of it (parsed by :func:`scene_from_dict`)."""
+
+    name: str  # label used in outputs
+    layers: tuple[Layer, ...]  # top to bottom, at most MAX_LAYERS
+    wavelengths_nm: tuple[float, ...] = DEFAULT_WAVELENGTHS_NM  # output wavelengths, in nm
+    polarisation: str = "both"  # one of POLARISATION_MODES: "polarised", "unpolarised" or "both"
     mesh: MeshOptions = field(default_factory=MeshOptions)
     sensor: SensorOptions = field(default_factory=SensorOptions)
 
