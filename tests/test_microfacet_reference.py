@@ -153,7 +153,7 @@ def test_non_depolarising_and_physical():
 
 
 def test_hard_cases_finite():
-    """SPEC section 8: grazing, normal incidence, exact backscatter, Brewster, very smooth / very rough."""
+    """Hard cases: grazing, normal incidence, exact backscatter, Brewster, very smooth / very rough."""
     cases = [(89.9, 89.9, 0.0), (0.0, 0.0, 0.0), (60.0, 60.0, 180.0), (0.0, 45.0, 90.0), (89.9, 0.0, 0.0)]
     for ti, to, po in cases:
         for eta in (1.5, SILVER, MIRROR_ETA, 1.0 + 0j):
@@ -176,7 +176,8 @@ def test_hard_cases_finite():
 
 # ----------------------------------------------------------------------------- albedo
 def test_mirror_albedo_heitz_value():
-    """SPEC section 7: Beckmann-Smith single scattering at alpha = 1, theta = 1 rad is 0.746 (height-correlated)."""
+    """Beckmann-Smith single scattering of a mirror at alpha = 1, theta = 1 rad is 0.746
+    (height-correlated); Heitz's table entry Rs = 0.785 (reference_data/heitz_energy_tables.csv) exceeds it."""
     hc = mf.directional_albedo(math.degrees(1.0), MIRROR_ETA, 1.0)
     sep = mf.directional_albedo(math.degrees(1.0), MIRROR_ETA, 1.0, g2="separable")
     print(f"\nmirror alpha=1 theta=1rad single-scattering albedo: height-correlated {hc:.5f}, separable {sep:.5f}")
@@ -249,9 +250,10 @@ PHOTONS = 200_000
 #: tracer - Smith, 2e5 photons (photon standard error 0.0002-0.0011), mesh seeds 7 / 8 / 9:
 #:   alpha 0.3, 0.5 rad: +0.0007 / +0.0016 / +0.0024;  alpha 0.5, 1 rad: +0.0023 / +0.0054 / +0.0060;
 #:   alpha 1.0, 1 rad:   +0.0195 / +0.0308 / +0.0354   (the default mesh seed is 7).
-#: The difference is a model-regime bias that grows with roughness and incidence angle, not photon
-#: noise, so each regime gets a stated budget on top of four photon standard errors.
-REGIME_BIAS = {"alpha <= 0.5": 0.005, "alpha >= 0.75": 0.03}
+#: A Gaussian heightfield is not exactly a Smith surface: the difference is a model-regime bias that
+#: grows with roughness and incidence angle, not photon noise.  Each regime's budget covers the
+#: largest difference over the three meshes; four photon standard errors come on top.
+REGIME_BIAS = {"alpha <= 0.5": 0.006, "alpha >= 0.75": 0.036}
 PHOTON_SE_FACTOR = 4.0
 
 
