@@ -1,4 +1,4 @@
-"""Bad input (SPEC §9; issue "Hard cases and bad input", item 3).
+"""Bad input: one clear line per error, and no half-written output.
 
 * Every scene field and CLI flag out of range gets exactly one line on stderr,
   ``simcore: error: FIELD: problem (allowed: RANGE)``, exit status 2, no traceback, and no
@@ -31,6 +31,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from needs import require_program
 from simcore import cli
 from simcore.errors import InputError
 from simcore.run import RunOptions, run_scene
@@ -667,7 +668,7 @@ SMOKE_TARGET = "results/merged/campaign/sim01/theta60"
 
 def _snakemake(workdir, *extra, timeout=300, popen=False):
     targets = [] if "--unlock" in extra else [f"{SMOKE_TARGET}/summary.json"]
-    cmd = [shutil.which("snakemake") or "snakemake", *targets, "-s", str(REPO / "Snakefile"), "-d", str(workdir),
+    cmd = [require_program("snakemake"), *targets, "-s", str(REPO / "Snakefile"), "-d", str(workdir),
            "--cores", "1", *extra, "--config", "profile=smoke", "outdir=results",
            "campaign={sims: {sim01: [60]}}"]  # one entry: its round-1 chunks, the checkpoint, round 2, the merge
     if popen:
@@ -713,8 +714,6 @@ def _outputs(workdir):
     return out
 
 
-@pytest.mark.skipif(shutil.which("snakemake") is None or not (REPO / "Snakefile").exists(),
-                    reason="snakemake or the Snakefile is not installed here")
 def test_interrupted_snakemake_campaign_resumes_to_identical_outputs(tmp_path):
     """Smoke profile, one scene x angle (scene -> 2 simulate chunks -> estimate -> the allocation
     checkpoint -> the chunks of round 2 -> merge): a campaign killed

@@ -1,4 +1,4 @@
-"""Property-based checks of the optics (SPEC §8; issue "Hard cases and bad input", item 1).
+"""Property-based checks of the optics (conventions: docs/conventions.md).
 
 Over random relative indices ``eta = n + ik`` with ``n`` in [0.1, 4] and ``k`` in [0, 10]
 (exactly 0 and tiny values included) and angles that include exactly 0, Brewster's angle,
@@ -19,7 +19,7 @@ Deterministic: every test uses ``derandomize=True``.
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from simcore.optics.fresnel import (
@@ -32,13 +32,13 @@ from simcore.optics.fresnel import (
     refract,
 )
 from simcore.optics.mueller import (
-    apply_fresnel_mueller,
+    apply_event,
     frame_rotation,
     fresnel_mueller_matrix,
     mueller_reflect,
     mueller_refract,
     plane_of_incidence_axis,
-    rotate_stokes_frame,
+    rotate_stokes,
     rotation_mueller,
 )
 
@@ -143,11 +143,14 @@ def test_fresnel_finite_and_in_unit_interval(case):
 
 @SETTINGS
 @given(eta_and_angle())
+@example(case=(0.5 + 1e-9j, 1.0))  # total internal reflection with a trace of absorption
 def test_fresnel_agrees_with_the_papers_ab_form(case):
     eta, theta = case
     f_s, f_p = fresnel_reflectance(math.cos(theta), eta)
     a_s, a_p = fresnel_reflectance_ab(theta, 1.0, eta.real, eta.imag)
-    tol = 1e-9
+    # both formulations are accurate to rounding; near grazing incidence F depends on cos(theta)
+    # with a slope ~ 1/cos(theta), so the rounding of cos(theta) itself is amplified by that much
+    tol = 1e-12 / math.cos(theta)
     if eta.real < 1.0 and abs(theta - critical_angle_rad(eta.real)) < 1e-6:
         # at the onset of TIR, 1 - F ~ sqrt(theta - theta_c): a rounding of sin^2 (1e-16)
         # moves F by ~1e-8 in either formulation (ill-conditioned, not inaccurate)
@@ -243,15 +246,15 @@ def test_chains_of_facet_events_stay_physical_and_passive(events, seed):
     for kind, (eta, theta), phi in events:
         cos_i = math.cos(theta) if theta < math.pi / 2 else 0.0
         if kind == "rotate":
-            state = rotate_stokes_frame(state, math.cos(2 * phi), math.sin(2 * phi))
-            m_state = rotate_stokes_frame(m_state, math.cos(2 * phi), math.sin(2 * phi))
+            state = rotate_stokes(state, math.cos(2 * phi), math.sin(2 * phi))
+            m_state = rotate_stokes(m_state, math.cos(2 * phi), math.sin(2 * phi))
             continue
         if kind == "reflect":
             coeffs = mueller_reflect(cos_i, eta)
         else:
             coeffs = mueller_refract(*fresnel_reflectance(cos_i, eta.real))
-        state = apply_fresnel_mueller(state, coeffs)
-        m_state = apply_fresnel_mueller(m_state, coeffs)
+        state = apply_event(state, coeffs)
+        m_state = apply_event(m_state, coeffs)
     s = state[:, :, 0]
     assert np.all(np.isfinite(s))
     assert np.all(s[:, 0] <= start + 1e-12)
@@ -312,9 +315,9 @@ def test_frame_rotation_orthogonal_invertible_composable(frames, seed):
     r_vw = rotation_mueller(*frame_rotation(v, w, k))
     r_uw = rotation_mueller(*frame_rotation(u, w, k))
     np.testing.assert_allclose(r_vw @ r, r_uw, atol=1e-9)
-    # rotate_stokes_frame applies exactly that matrix and keeps s0, s3 and the degree of polarisation
+    # rotate_stokes applies exactly that matrix and keeps s0, s3 and the degree of polarisation
     stokes = physical_stokes(np.random.default_rng(seed), 16)
-    out = rotate_stokes_frame(stokes[:, :, None], c2, s2)[:, :, 0]
+    out = rotate_stokes(stokes[:, :, None], c2, s2)[:, :, 0]
     np.testing.assert_allclose(out, stokes @ r.T, atol=1e-12)
     np.testing.assert_allclose(out[:, [0, 3]], stokes[:, [0, 3]], atol=0)
     np.testing.assert_allclose(np.linalg.norm(out[:, 1:], axis=1), np.linalg.norm(stokes[:, 1:], axis=1), atol=1e-12)

@@ -1,23 +1,16 @@
 """Fresnel equations and specular directions at a smooth facet.
 
-Conventions (used by every function here and by :mod:`simcore.optics.mueller`):
-
-* ``cos_i`` is the cosine between the *reversed* incident direction and the facet normal
-  ``n`` that faces the incident side (so ``0 <= cos_i <= 1``).
-* ``eta = n2 / n1`` is the relative index of the second medium; it may be complex,
-  ``n2 = n + i k`` with ``k >= 0`` (time convention ``exp(-i w t)``, so ``k > 0`` absorbs).
-* Amplitude coefficients follow Born & Wolf: both the incident and the outgoing wave use the
-  basis ``(s, p, k)`` with ``s = normalise(d x n)`` and ``p = k x s``.  With this basis
-  ``r_p = -r_s`` at normal incidence and a perfect conductor has ``r_s = -1, r_p = +1``.
-* ``cos_t = sqrt(1 - sin_i^2 / eta^2)`` on the principal branch, which has ``Im >= 0``
-  for absorbing media and for total internal reflection (an evanescent wave decaying
-  away from the interface).
+Conventions (the angle ``cos_i``, the relative index ``eta = n2 / n1 = n + ik`` under
+``exp(-i w t)``, Born & Wolf's ``(s, p, k)`` basis, the branch of ``cos_t``):
+docs/conventions.md, sections 2 and 4.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from .vectors import broadcast_rows
 
 
 @njit(cache=True, inline="always")
@@ -81,8 +74,12 @@ def fresnel_reflectance_ab(theta_rad, n0, n1, k):
     s, c = np.sin(theta), np.cos(theta)
     q = n1 * n1 - k * k - (n0 * s) ** 2
     root = np.sqrt(q * q + 4.0 * n1 * n1 * k * k)
-    a = np.sqrt(np.maximum(0.5 * (root + q), 0.0))
-    b = np.sqrt(np.maximum(0.5 * (root - q), 0.0))
+    # a^2 and b^2 are (root + q)/2 and (root - q)/2; with a tiny k one of the two sums cancels
+    # catastrophically, so take the larger one from its sum and the other from a b = n1 k.
+    big = np.sqrt(0.5 * (root + np.abs(q)))
+    small = np.divide(n1 * np.abs(k), big, out=np.zeros_like(big), where=big > 0.0)
+    a = np.where(q >= 0.0, big, small)
+    b = np.where(q >= 0.0, small, big)
     f_s = ((n0 * c - a) ** 2 + b * b) / ((n0 * c + a) ** 2 + b * b)
     st = n0 * s * np.tan(theta)
     f_p = f_s * ((a - st) ** 2 + b * b) / ((a + st) ** 2 + b * b)
@@ -133,15 +130,9 @@ def _refract_loop(d, n, eta, out, ok):
         ok[i] = refract_scalar(d[i], n[i], eta[i], out[i])
 
 
-def _rows(*vectors):
-    """Broadcast 3-vector arrays together; return them as contiguous (N, 3) and the shape."""
-    arrays = np.broadcast_arrays(*[np.asarray(v, dtype=np.float64) for v in vectors])
-    return [np.ascontiguousarray(a).reshape(-1, 3) for a in arrays], arrays[0].shape
-
-
 def reflect(d, n):
     """Mirror direction of ``d`` about the unit normal ``n`` (either orientation): d - 2(d.n)n."""
-    (d, n), shape = _rows(d, n)
+    (d, n), shape = broadcast_rows(d, n)
     out = np.empty_like(d)
     _reflect_loop(d, n, out)
     return out.reshape(shape)
@@ -153,7 +144,7 @@ def refract(d, n, eta):
     ``n`` must face the incident side (``d.n <= 0``).  Returns ``(t, ok)``; ``ok`` is False
     under total internal reflection, where ``t`` is set to the mirror direction.
     """
-    (d, n), shape = _rows(d, n)
+    (d, n), shape = broadcast_rows(d, n)
     eta = np.ascontiguousarray(np.broadcast_to(np.asarray(eta, dtype=np.float64), shape[:-1])).ravel()
     out, ok = np.empty_like(d), np.empty(len(d), np.bool_)
     _refract_loop(d, n, eta, out, ok)
