@@ -35,6 +35,7 @@ import numpy as np
 
 from numba import njit
 
+from . import embree_c
 from .frames import incident_direction, xy_axis
 from .kernel_cache import drop_stale
 from .optics import fresnel as fresnel_module
@@ -50,8 +51,20 @@ from .optics.mueller import (
     rotate_stokes_scalar,
 )
 
-# the kernels below inline the optics modules' scalar functions
-drop_stale(__file__, mueller_module.__file__, fresnel_module.__file__)
+_KERNEL_CACHE_CHECKED = False
+
+
+def check_kernel_cache():
+    """Drop this module's cached kernels if an optics module they inline has changed.
+
+    Numba loads a cached kernel at its first call, not at import, so checking once per process
+    before the first trace suffices; importing this module touches no file.
+    """
+    global _KERNEL_CACHE_CHECKED
+    if not _KERNEL_CACHE_CHECKED:
+        drop_stale(__file__, mueller_module.__file__, fresnel_module.__file__)
+        _KERNEL_CACHE_CHECKED = True
+
 
 P_MIN = 0.02
 ROULETTE_WEIGHT = 1e-2
@@ -355,6 +368,37 @@ def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geo
             nint[i] += 1
 
 
+def embree_c_caster(stack):
+    """Casts through Embree's C API from compiled code (:mod:`simcore.embree_c`, no GIL held)."""
+    scene = embree_c.stack_scene(stack)
+    rayhit = embree_c.rayhit_buffer()
+
+    def cast(origins, directions):
+        n = len(origins)
+        prim, iface, bary, tfar = np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, 2)), np.empty(n)
+        embree_c.intersect_rays(scene.intersect1, scene.handle, origins, directions, prim, iface, bary, tfar, rayhit)
+        return prim, iface, bary
+
+    return cast
+
+
+def embreex_caster(stack):
+    """Casts through embreex's ``run`` (the reference path)."""
+    scene = stack.medium_scenes[0][0]
+
+    def cast(origins, directions):
+        res = scene.run(origins.astype(np.float32), directions.astype(np.float32), output=1)
+        return res["primID"].astype(np.int64), res["geomID"].astype(np.int64), np.column_stack([res["u"], res["v"]]).astype(np.float64)
+
+    return cast
+
+
+#: ``name -> caster(stack)`` returning ``cast(origins, directions) -> (primID, geomID, (u, v))``
+#: (-1 for a miss); both give the same hits (tests/test_embree_c.py)
+CAST_BACKENDS = {"embree_c": embree_c_caster, "embreex": embreex_caster}
+CAST_BACKEND = "embree_c"
+
+
 MAX_WRAPS = 1000
 
 
@@ -439,7 +483,8 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
     """Trace ``n`` photons; add their sums (sensors, energy, counters, timings) to ``into``
     (a new :class:`ChunkSums` when None) and return it."""
     t_start = time.perf_counter()
-    scene = stack.medium_scenes[0][0]
+    check_kernel_cache()
+    cast = CAST_BACKENDS[CAST_BACKEND](stack)
     geometry = stack.packed_geometry
     n_if = stack.n_interfaces
     half_size = 0.5 * stack.size
@@ -460,12 +505,9 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
         # ---- cast every live photon once (one scene of all interfaces: the first hit is on
         # one of the two interfaces bounding the photon's medium)
         tc = time.perf_counter()
-        res = scene.run(ph.pos.astype(np.float32), ph.d.astype(np.float32), output=1)
+        prim, iface, bary = cast(ph.pos, ph.d)
         out.cast_s += time.perf_counter() - tc
         out.casts += len(ph)
-        prim = res["primID"].astype(np.int64)
-        iface = res["geomID"].astype(np.int64)
-        bary = np.column_stack([res["u"], res["v"]]).astype(np.float64)
         hit = prim >= 0
 
         # ---- photons that met nothing leave the stack, or cross the patch edge (and go on)

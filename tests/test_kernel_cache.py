@@ -25,3 +25,23 @@ def test_drop_stale_only_when_a_dependency_changed(tmp_path):
     drop_stale(str(module), str(dep))  # changed: dropped, other modules' caches untouched
     assert not list(cache.glob("kern.*.nb?"))
     assert (cache / "other.g-1.py311.nbi").exists()
+
+
+def test_importing_the_tracer_leaves_the_kernel_cache_alone():
+    """The tracer checks its cache before its first trace, not as a side effect of the import."""
+    import subprocess
+    import sys
+
+    code = """
+import numpy as np
+import simcore.kernel_cache as kc
+calls = []
+kc.drop_stale = lambda module, *deps: calls.append(module)
+import simcore.tracer as tracer
+assert not [m for m in calls if m == tracer.__file__], calls
+tracer.check_kernel_cache()
+tracer.check_kernel_cache()
+assert [m for m in calls if m == tracer.__file__] == [tracer.__file__], calls
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr

@@ -1,0 +1,76 @@
+"""The compiled Embree C-API cast against embreex's ``run`` (the reference path)."""
+
+import numpy as np
+import pytest
+
+from simcore import embree_c, tracer
+from simcore.run import RunOptions, run_scene
+from simcore.scene import scene_from_dict
+from simcore.surfaces.heightfield import HeightfieldSpec
+from simcore.surfaces.stack import LayerStack
+
+
+def two_layer_stack():
+    specs = [HeightfieldSpec(alpha_x=a, alpha_y=a, size=60.0, resolution=96, waves=200, seed=s) for a, s in ((0.3, 1), (0.8, 2))]
+    return LayerStack(specs)
+
+
+def rays(stack, n, rng):
+    """Random rays through the stack, a fifth of them grazing (|d_z| < 0.02)."""
+    half = 0.5 * stack.size
+    z_lo, z_hi = stack.interfaces[-1].z_min - 1.0, stack.interfaces[0].z_max + 1.0
+    origins = np.column_stack([rng.uniform(-half, half, n), rng.uniform(-half, half, n), rng.uniform(z_lo, z_hi, n)])
+    d = rng.normal(size=(n, 3))
+    grazing = rng.random(n) < 0.2
+    d[grazing, 2] = rng.uniform(-0.02, 0.02, grazing.sum())
+    return origins, d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def test_fast_cast_hits_what_embreex_hits():
+    stack = two_layer_stack()
+    origins, d = rays(stack, 200000, np.random.default_rng(5))
+    scene = embree_c.stack_scene(stack)
+    n = len(origins)
+    prim, geom, bary, tfar = np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, 2)), np.empty(n)
+    embree_c.intersect_rays(scene.intersect1, scene.handle, origins, d, prim, geom, bary, tfar, embree_c.rayhit_buffer())
+    scene.check("intersect_rays")
+    ref = stack.medium_scenes[0][0].run(origins.astype(np.float32), d.astype(np.float32), output=1)
+    hit = ref["primID"] >= 0
+    assert 0.2 < hit.mean() < 0.9  # both hits and misses are exercised
+    assert set(np.unique(geom[hit])) == {0, 1}
+    np.testing.assert_array_equal(prim, ref["primID"])
+    np.testing.assert_array_equal(geom, ref["geomID"])
+    eps32 = np.finfo(np.float32).eps
+    np.testing.assert_allclose(tfar[hit], ref["tfar"][hit], rtol=4 * eps32, atol=0)
+    np.testing.assert_allclose(bary[hit], np.column_stack([ref["u"], ref["v"]])[hit], rtol=0, atol=4 * eps32)
+
+
+def test_device_errors_are_raised():
+    scene = embree_c.stack_scene(two_layer_stack())
+    scene.check("nothing")  # a fresh scene holds no error
+    embree_c.library().rtcNewGeometry(scene.device, 12345)  # no such geometry type
+    with pytest.raises(embree_c.EmbreeError, match=r"Embree error RTC_ERROR_\w+ after rtcNewGeometry"):
+        scene.check("rtcNewGeometry")
+
+
+def test_scene_does_not_pickle():
+    import pickle
+
+    with pytest.raises(TypeError, match="stays in its process"):
+        pickle.dumps(embree_c.stack_scene(two_layer_stack()))
+
+
+@pytest.mark.parametrize("mueller", [False, True])
+def test_runs_are_bit_identical_with_either_cast(monkeypatch, mueller):
+    scene = scene_from_dict({"name": "t", "layers": [{"material": "dielectric", "ior": 1.5, "roughness": 0.3},
+                                                     {"material": "conductor", "metal": "gold", "roughness": 0.5}],
+                             "wavelengths_nm": [460, 620], "sensor": {"resolution": 32}})
+    out = {}
+    for backend in ("embreex", "embree_c"):
+        monkeypatch.setattr(tracer, "CAST_BACKEND", backend)
+        out[backend] = run_scene(scene, RunOptions(theta_deg=55.0, photons=20000, seed=4, workers=1, mueller=mueller))
+    a, b = out["embreex"], out["embree_c"]
+    assert a["counters"] == b["counters"] and a["energy"] == b["energy"]
+    assert a["diagnostics"] == b["diagnostics"]
+    for mode in a["_images"]["up"]:
+        np.testing.assert_array_equal(a["_images"]["up"][mode], b["_images"]["up"][mode])
