@@ -64,14 +64,18 @@ def replayed_cast_rate(scene, theta, photons, stack: LayerStack, repeat) -> floa
     from simcore.plan import make_plan
     from simcore.run import trace_photons, trace_setup
 
+    from simcore import tracer
+
     setup = trace_setup(scene, make_plan(scene), RunOptions(theta_deg=theta, photons=photons))
     scenes, ids = stack.medium_scenes
     recorder = _RecordingScene(scenes[0])
     stack._scenes = ([recorder] * len(scenes), ids)
+    backend, tracer.CAST_BACKEND = tracer.CAST_BACKEND, "embreex"  # the path that casts through the stack's scene
     try:
         trace_photons(None, setup, photons, 1, 1, 1 << 16, False, stack)
     finally:
         stack._scenes = (scenes, ids)
+        tracer.CAST_BACKEND = backend
     n = sum(len(o) for o, _ in recorder.rays)
 
     def replay():
@@ -130,6 +134,104 @@ def bench_scene(name, theta, resolution, photons, repeat, scaling_photons):
     print(f"  mesh build (heightfield + trimesh) {p['mesh']:11.2f} s;  Embree build + kernel loading {p['setup']:.2f} s (once per run)")
 
 
+# ------------------------------------------------------------------ --baseline REV
+#: the issue's targets
+BASELINE_TARGET_SPEEDUP = 2.0
+TARGET_CAST_FRACTION = 0.80
+TARGET_TWO_WORKERS = 1.85
+
+
+def measure(job: dict) -> dict:
+    """One run of ``job`` with whatever ``simcore`` is importable (the ``--measure`` mode: a
+    baseline's package is put first on PYTHONPATH).  Only APIs present in both revisions."""
+    import hashlib
+
+    import simcore
+
+    scene = load_scene(os.path.join(SCENES, f"{job['scene']}.yaml"))
+    scene = replace(scene, mesh=replace(scene.mesh, resolution=(job["resolution"],) * len(scene.layers)))
+    opts = RunOptions(theta_deg=job["theta_deg"], photons=job["photons"], seed=1, workers=job["workers"])
+    t = time.perf_counter()
+    s = run_scene(scene, opts)
+    wall = time.perf_counter() - t
+    digest = hashlib.sha256()
+    for side in sorted(s["_images"]):
+        for mode in sorted(s["_images"][side]):
+            digest.update(np.ascontiguousarray(s["_images"][side][mode]).tobytes())
+    tm = s["timing"]
+    return dict(package=os.path.dirname(simcore.__file__), wall_s=wall, photon_trace_s=tm["photon_trace_s"],
+                cast_s=tm["cast_s"], casts=tm["casts"], setup_s=tm["setup_s"], images_sha256=digest.hexdigest(),
+                counters=s["counters"])
+
+
+def _run_measure(tree: str, job: dict) -> dict:
+    """:func:`measure` in a subprocess importing ``simcore`` from ``tree``."""
+    import json
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=tree)
+    done = subprocess.run([sys.executable, os.path.abspath(__file__), "--measure", json.dumps(job)], env=env,
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"measurement in {tree} failed:\n{done.stderr}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def compare_with_baseline(rev: str, cases, resolution: int, photons: int, scaling_photons: int, repeat: int):
+    """The issue's figures on this tree and on ``rev`` (checked out beside it in a temporary
+    git worktree), runs interleaved (baseline, current, baseline, ...); ratios are medians of
+    the per-repeat ratios, so slow drifts of a shared machine cancel."""
+    import subprocess
+    import tempfile
+
+    here = os.path.abspath(os.path.join(HERE, ".."))
+    head = subprocess.run(["git", "-C", here, "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    with tempfile.TemporaryDirectory(prefix="simcore-baseline-") as tmp:
+        tree = os.path.join(tmp, "tree")
+        subprocess.run(["git", "-C", here, "worktree", "add", "--detach", "--quiet", tree, rev], check=True)
+        try:
+            jobs = {}
+            for name, theta in cases:
+                jobs[(name, 1)] = dict(scene=name, theta_deg=theta, resolution=resolution, photons=photons, workers=1)
+                if scaling_photons:
+                    for w in (1, 2):
+                        jobs[(name, "whole", w)] = dict(scene=name, theta_deg=theta, resolution=resolution,
+                                                        photons=scaling_photons, workers=w)
+            # a first, untimed pass compiles (and caches) both trees' kernels
+            for t in (tree, here):
+                _run_measure(t, dict(jobs[(cases[0][0], 1)], photons=2000))
+            runs = {side: {key: [] for key in jobs} for side in ("baseline", "current")}
+            for _ in range(repeat):
+                for key, job in jobs.items():
+                    runs["baseline"][key].append(_run_measure(tree, job))
+                    runs["current"][key].append(_run_measure(here, job))
+        finally:
+            subprocess.run(["git", "-C", here, "worktree", "remove", "--force", tree], check=False)
+    med = statistics.median
+    print(f"\n== issue 13 figures: current ({head}, {here}) against baseline {rev}; mesh {resolution}^2, "
+          f"{photons} photons per 1-worker run, medians of {repeat} interleaved repeats")
+    print(f"  packages: current {runs['current'][next(iter(jobs))][0]['package']}, baseline {runs['baseline'][next(iter(jobs))][0]['package']}")
+    print(f"  {'figure':46s} {'current':>10s} {'baseline':>10s} {'ratio':>7s}  target")
+    for name, _ in cases:
+        cur, base = runs["current"][(name, 1)], runs["baseline"][(name, 1)]
+        rate = lambda r: photons / r["photon_trace_s"]
+        ratio = med([rate(c) / rate(b) for c, b in zip(cur, base)])
+        print(f"  {name + ' photons/s (1 worker, paired)':46s} {med(map(rate, cur)):10.0f} {med(map(rate, base)):10.0f} "
+              f"{ratio:7.2f}  ratio >= {BASELINE_TARGET_SPEEDUP:g}")
+        frac = lambda r: r["cast_s"] / r["photon_trace_s"]
+        print(f"  {name + ' fraction of trace time in ray casts':46s} {med(map(frac, cur)):10.2f} {med(map(frac, base)):10.2f} "
+              f"{'':7s}  current >= {TARGET_CAST_FRACTION:g}")
+        same = all(c["images_sha256"] == b["images_sha256"] and c["counters"] == b["counters"] for c, b in zip(cur, base))
+        print(f"  {name + ' images and counters identical':46s} {str(same):>10s}")
+        if scaling_photons:
+            speedup = {side: [one["wall_s"] / two["wall_s"] for one, two in zip(runs[side][(name, "whole", 1)], runs[side][(name, "whole", 2)])]
+                       for side in runs}
+            print(f"  {name + f' 2 / 1 workers, whole run of {scaling_photons:.0e}':46s} {med(speedup['current']):10.2f} "
+                  f"{med(speedup['baseline']):10.2f} {'':7s}  current >= {TARGET_TWO_WORKERS:g}")
+    print("  Snakemake's overhead (target <= 3 % of the campaign's CPU time): not measured here")
+
+
 def bench_mesh():
     spec = HeightfieldSpec(alpha_x=0.4, alpha_y=0.4, size=400.0, resolution=768, waves=1000, seed=1)
     t_fast, _ = median_time(lambda: beckmann_heightfield(spec), 3)
@@ -186,7 +288,25 @@ def main():
                     help="also compare with the Mitsuba 3 tracer (benchmarks/mitsuba_tracer.py)")
     ap.add_argument("--mitsuba-resolution", type=int, default=512)
     ap.add_argument("--mitsuba-photons", type=int, default=10**7)
+    ap.add_argument("--baseline", metavar="REV",
+                    help="print the issue-13 figures of this tree beside those of commit REV (git worktree), then stop")
+    ap.add_argument("--measure", metavar="JSON", help=argparse.SUPPRESS)  # one run, for --baseline
     args = ap.parse_args()
+    if args.measure:
+        import json
+
+        print(json.dumps(measure(json.loads(args.measure))))
+        return
+    if args.baseline:
+        cases = [(c.split(":")[0], float(c.split(":")[1])) for c in filter(None, args.cases.split(","))]
+        compare_with_baseline(args.baseline, cases, args.resolution, args.photons, args.scaling_photons, args.repeat)
+        if args.mitsuba:
+            from mitsuba_tracer import mitsuba_comparison
+
+            mitsuba_comparison(args.mitsuba_resolution, args.mitsuba_photons)
+        if args.memory_photons:
+            bench_memory(args.memory_photons, 1024, 2)
+        return
     bench_mesh()
     for case in filter(None, args.cases.split(",")):
         name, theta = case.split(":")
