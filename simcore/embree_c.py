@@ -175,6 +175,32 @@ def _call3(typingctx, function, a, b):
     return sig, codegen
 
 
+@intrinsic
+def _call_clock(typingctx, function, clock_id, timespec):
+    """``((int (*)(int, void *)) function)(clock_id, timespec)`` (``clock_gettime``)."""
+    sig = types.int32(types.uint64, types.int32, types.uint64)
+
+    def codegen(context, builder, signature, args):
+        void_p = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.IntType(32), [ir.IntType(32), void_p])
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        return builder.call(fn, [args[1], builder.inttoptr(args[2], void_p)])
+
+    return sig, codegen
+
+
+CLOCK_MONOTONIC = 1
+#: address of libc's ``clock_gettime`` (for :func:`monotonic_ns` in compiled code)
+CLOCK_GETTIME = ctypes.cast(ctypes.CDLL(None).clock_gettime, ctypes.c_void_p).value
+
+
+@njit(cache=True, nogil=True)
+def monotonic_ns(clock_gettime, timespec):
+    """``CLOCK_MONOTONIC`` in nanoseconds from compiled code; ``timespec``: 2 int64 of scratch."""
+    _call_clock(np.uint64(clock_gettime), np.int32(CLOCK_MONOTONIC), np.uint64(timespec.ctypes.data))
+    return timespec[0] * 1000000000 + timespec[1]
+
+
 def rayhit_buffer():
     """Scratch memory for one ``RTCRayHit`` (see the module docstring)."""
     return np.zeros(RAYHIT_WORDS, np.float32)

@@ -1,7 +1,11 @@
 """Wavefront photon tracer through a layer stack (paper §3.3, SPEC §3).
 
-Photons are traced in batches: every step casts all live photons of a medium with one
-Embree call, then applies one vectorised scattering event to every photon that hit.
+Photons are traced in batches: every step casts all live photons with one Embree scene of
+all interfaces, then applies one scattering event to every photon that hit.  The whole loop
+runs in one compiled kernel (:func:`trace_loop`) that casts through Embree's C API
+(:mod:`simcore.embree_c`) without the GIL; the reference loop (``CAST_BACKEND = "embreex"``)
+runs the same steps in Python over numpy arrays with embreex's ``run``, and both give
+bit-identical results.
 
 Estimator.  At a hit the photon reflects with probability ``p`` = the unpolarised Fresnel
 reflectance averaged over the traced wavelength channels (clamped to
@@ -55,14 +59,14 @@ _KERNEL_CACHE_CHECKED = False
 
 
 def check_kernel_cache():
-    """Drop this module's cached kernels if an optics module they inline has changed.
+    """Drop this module's cached kernels if a module they inline (optics, Embree casts) has changed.
 
     Numba loads a cached kernel at its first call, not at import, so checking once per process
     before the first trace suffices; importing this module touches no file.
     """
     global _KERNEL_CACHE_CHECKED
     if not _KERNEL_CACHE_CHECKED:
-        drop_stale(__file__, mueller_module.__file__, fresnel_module.__file__)
+        drop_stale(__file__, mueller_module.__file__, fresnel_module.__file__, embree_c.__file__)
         _KERNEL_CACHE_CHECKED = True
 
 
@@ -368,34 +372,171 @@ def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geo
             nint[i] += 1
 
 
-def embree_c_caster(stack):
-    """Casts through Embree's C API from compiled code (:mod:`simcore.embree_c`, no GIL held)."""
-    scene = embree_c.stack_scene(stack)
-    rayhit = embree_c.rayhit_buffer()
-
-    def cast(origins, directions):
-        n = len(origins)
-        prim, iface, bary, tfar = np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, 2)), np.empty(n)
-        embree_c.intersect_rays(scene.intersect1, scene.handle, origins, directions, prim, iface, bary, tfar, rayhit)
-        return prim, iface, bary
-
-    return cast
+# indices into trace_loop's ``tally``
+(T_MISSED, T_LOST, T_UP, T_DOWN, T_ABSORBED, T_CAPPED, T_LEAKED, T_CASTS, T_MISMATCH, T_WRAPS, T_MAX_SEEN,
+ T_CAST_NS) = range(12)
+EXIT_NONE, EXIT_UP, EXIT_DOWN = 0, 1, 2
 
 
-def embreex_caster(stack):
-    """Casts through embreex's ``run`` (the reference path)."""
-    scene = stack.medium_scenes[0][0]
-
-    def cast(origins, directions):
-        res = scene.run(origins.astype(np.float32), directions.astype(np.float32), output=1)
-        return res["primID"].astype(np.int64), res["geomID"].astype(np.int64), np.column_stack([res["u"], res["v"]]).astype(np.float64)
-
-    return cast
+@njit(nogil=True, inline="always")
+def _time_to_edge_scalar(x, d, half):
+    """:func:`_time_to_edge` of one coordinate."""
+    t = (half - x) / d if d > 0 else ((-half - x) / d if d < 0 else np.inf)
+    return max(t, 0.0)
 
 
-#: ``name -> caster(stack)`` returning ``cast(origins, directions) -> (primID, geomID, (u, v))``
-#: (-1 for a miss); both give the same hits (tests/test_embree_c.py)
-CAST_BACKENDS = {"embree_c": embree_c_caster, "embreex": embreex_caster}
+@njit(cache=True, nogil=True)
+def trace_loop(intersect1, scene, clock_gettime, rayhit, rng, pos, d, ex, medium, nint, passes, wraps, ids, geometry,
+               media, opaque, dispersive, s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol, half, periodic, z_top,
+               z_bottom, max_interactions, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally):
+    """Every bounce of a chunk in compiled code: the loop of :func:`trace_chunk`'s reference
+    path (``CAST_BACKEND = "embreex"``) step for step, with the same random draws in the same
+    order, so its results are bit-identical.
+
+    The live photons are the leading rows of ``pos, d, ex, medium, nint, passes, wraps, ids``
+    (compacted in place, in launch order).  Per step: cast them all (Embree C API), classify the
+    misses as :func:`_classify_misses` does (exits up / down, edge wraps, lost), one
+    :func:`scatter_events` over the rest, Russian roulette and the bounce cap.  An exit is
+    recorded by photon id: ``exit_side`` (EXIT_UP / EXIT_DOWN), ``exit_step``, its direction
+    ``exit_d``, frame axis ``exit_ex`` and interaction count ``exit_nint``.  ``tally``: the
+    counters and diagnostics (indices ``T_*``), added to.
+    """
+    n_if = media.shape[0] - 1
+    bottom_open = not opaque[n_if - 1]
+    n = pos.shape[0]
+    prim, iface, tfar = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n)
+    bary = np.empty((n, 2))
+    hit = np.empty(n, np.bool_)
+    new_d, new_pos = np.empty((n, 3)), np.empty((n, 3))
+    status, max_weight = np.empty(n, np.int8), np.empty(n)
+    low = np.empty(n, np.int64)
+    timespec = np.zeros(2, np.int64)
+    m, step = n, 0
+    while m > 0:
+        t0 = embree_c.monotonic_ns(clock_gettime, timespec)
+        embree_c.intersect_rays(intersect1, scene, pos[:m], d[:m], prim[:m], iface[:m], bary[:m], tfar[:m], rayhit)
+        tally[T_CAST_NS] += embree_c.monotonic_ns(clock_gettime, timespec) - t0
+        tally[T_CASTS] += m
+        # ---- misses: exits, edge wraps, losses; the rest (hits and wrapped) kept in order
+        w = 0
+        for i in range(m):
+            keep = prim[i] >= 0
+            hit[i] = keep
+            if not keep:
+                x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+                dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
+                tx, ty = _time_to_edge_scalar(x, dx, half), _time_to_edge_scalar(y, dy, half)
+                t_edge = min(tx, ty)
+                can_up = medium[i] == 0 and dz > 0
+                can_down = medium[i] == n_if and dz < 0 and bottom_open
+                if can_up:
+                    t_exit = max((z_top - z) / dz, 0.0)
+                elif can_down:
+                    t_exit = max((z_bottom - z) / dz, 0.0)
+                else:
+                    t_exit = np.inf
+                leaves = t_exit <= t_edge
+                wrap = not leaves and periodic and wraps[i] < MAX_WRAPS and np.isfinite(t_edge)
+                first = passes[i] == 0 and not wrap
+                if first:
+                    tally[T_MISSED] += 1
+                elif not leaves and not wrap:
+                    tally[T_LOST] += 1
+                if leaves and (can_up or can_down):
+                    tally[T_UP if can_up else T_DOWN] += 1
+                    row = ids[i]
+                    exit_side[row] = EXIT_UP if can_up else EXIT_DOWN
+                    exit_step[row] = step
+                    exit_nint[row] = nint[i]
+                    for q in range(3):
+                        exit_d[row, q], exit_ex[row, q] = d[i, q], ex[i, q]
+                if wrap:  # as _wrap_into_patch
+                    for q in range(3):
+                        pos[i, q] += t_edge * d[i, q]
+                    if tx <= t_edge + 1e-12 * (1.0 + t_edge):
+                        pos[i, 0] -= np.sign(dx) * 2.0 * half
+                    if ty <= t_edge + 1e-12 * (1.0 + t_edge):
+                        pos[i, 1] -= np.sign(dy) * 2.0 * half
+                    wraps[i] += 1
+                    tally[T_WRAPS] += 1
+                    keep = True
+            if keep:
+                if w != i:
+                    _move_row(i, w, pos, d, ex, medium, nint, passes, wraps, ids)
+                    prim[w], iface[w], hit[w] = prim[i], iface[i], hit[i]
+                    bary[w, 0], bary[w, 1] = bary[i, 0], bary[i, 1]
+                w += 1
+        m = w
+        if m == 0:
+            break
+        # ---- one scattering event per photon that hit
+        u = rng.random(m)
+        scatter_events(hit[:m], ids[:m], pos[:m], d[:m], ex[:m], medium[:m], nint[:m], iface[:m], prim[:m], bary[:m],
+                       geometry, media, opaque, dispersive, u, s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol,
+                       new_d[:m], new_pos[:m], status[:m], max_weight[:m])
+        n_low = 0
+        for i in range(m):
+            for q in range(3):
+                d[i, q], pos[i, q] = new_d[i, q], new_pos[i, q]
+            if hit[i]:
+                passes[i] += 1
+            if status[i] == EVENT_SIDE_MISMATCH:
+                tally[T_MISMATCH] += 1
+            elif status[i] == EVENT_LEAK:
+                tally[T_LEAKED] += 1
+            if max_weight[i] < ROULETTE_WEIGHT:
+                low[n_low] = i
+                n_low += 1
+            tally[T_MAX_SEEN] = max(tally[T_MAX_SEEN], passes[i])
+        # ---- Russian roulette and the bounce cap (status: EVENT_LEAK marks the dropped)
+        if n_low:
+            r = rng.random(n_low)
+            for j in range(n_low):
+                i = low[j]
+                q_survive = max(max_weight[i] / ROULETTE_WEIGHT, ROULETTE_MIN_SURVIVAL)
+                if r[j] < q_survive:
+                    _scale_row(pol, has_pol, nonpol, has_nonpol, ids[i], 1.0 / q_survive)
+                else:
+                    status[i] = EVENT_LEAK
+                    tally[T_ABSORBED] += 1
+        w = 0
+        for i in range(m):
+            if status[i] == EVENT_LEAK:
+                continue
+            if passes[i] >= max_interactions:
+                tally[T_CAPPED] += 1
+                continue
+            if w != i:
+                _move_row(i, w, pos, d, ex, medium, nint, passes, wraps, ids)
+            w += 1
+        m = w
+        step += 1
+
+
+@njit(nogil=True, inline="always")
+def _move_row(i, w, pos, d, ex, medium, nint, passes, wraps, ids):
+    """Live photon ``i`` becomes live photon ``w``."""
+    for q in range(3):
+        pos[w, q], d[w, q], ex[w, q] = pos[i, q], d[i, q], ex[i, q]
+    medium[w], nint[w], passes[w], wraps[w], ids[w] = medium[i], nint[i], passes[i], wraps[i], ids[i]
+
+
+@njit(nogil=True, inline="always")
+def _scale_row(pol, has_pol, nonpol, has_nonpol, row, factor):
+    """:func:`_scale` of one row."""
+    if has_pol:
+        for k in range(pol.shape[1]):
+            for q in range(4):
+                for j in range(pol.shape[3]):
+                    pol[row, k, q, j] *= factor
+    if has_nonpol:
+        for k in range(nonpol.shape[1]):
+            nonpol[row, k] *= factor
+
+
+#: "embree_c": the compiled bounce loop (:func:`trace_loop`, casts through Embree's C API);
+#: "embreex": the reference, the same loop in Python over numpy arrays casting with embreex's
+#: ``run`` (tests/test_embree_c.py: both give bit-identical results)
 CAST_BACKEND = "embree_c"
 
 
@@ -479,35 +620,24 @@ def warm_up(setup: TraceSetup, stack):
     trace_chunk(setup, stack, 64, np.random.default_rng(0))
 
 
-def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = None) -> ChunkSums:
-    """Trace ``n`` photons; add their sums (sensors, energy, counters, timings) to ``into``
-    (a new :class:`ChunkSums` when None) and return it."""
-    t_start = time.perf_counter()
-    check_kernel_cache()
-    cast = CAST_BACKENDS[CAST_BACKEND](stack)
+def _trace_wavefront(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, counters, exits):
+    """The reference bounce loop: in Python over numpy arrays, casting with embreex's ``run``."""
+    scene = stack.medium_scenes[0][0]
     geometry = stack.packed_geometry
     n_if = stack.n_interfaces
     half_size = 0.5 * stack.size
     periodic = stack.periodic
-    eps = 1e-6 * (half_size + stack.interfaces[0].z_max - stack.interfaces[-1].z_min + 1.0)
-    out = into if into is not None else ChunkSums()
-    counters = {key: 0 for key in COUNTERS}
-    counters["launched"] = n
-    exits = _Exits()
-    ph, pol, nonpol = _launch(setup, stack, n, rng)
-    k = setup.n_channels
-    media = setup.media_index
-    opaque = setup.opaque
-    # interfaces whose relative index varies over the channels; elsewhere one channel serves all
-    dispersive = np.any(media[:-1] != media[:-1, :1], axis=1) | np.any(media[1:] != media[1:, :1], axis=1)
-
+    media, opaque = setup.media_index, setup.opaque
     while len(ph):
         # ---- cast every live photon once (one scene of all interfaces: the first hit is on
         # one of the two interfaces bounding the photon's medium)
         tc = time.perf_counter()
-        prim, iface, bary = cast(ph.pos, ph.d)
+        res = scene.run(ph.pos.astype(np.float32), ph.d.astype(np.float32), output=1)
         out.cast_s += time.perf_counter() - tc
         out.casts += len(ph)
+        prim = res["primID"].astype(np.int64)
+        iface = res["geomID"].astype(np.int64)
+        bary = np.column_stack([res["u"], res["v"]]).astype(np.float64)
         hit = prim >= 0
 
         # ---- photons that met nothing leave the stack, or cross the patch edge (and go on)
@@ -561,6 +691,57 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
         if not alive.all():
             ph = ph.take(np.nonzero(alive)[0])
 
+
+
+def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, counters, exits):
+    """The bounce loop in one compiled kernel (:func:`trace_loop`); exits recorded in the
+    reference loop's order (by step, then launch order)."""
+    scene = embree_c.stack_scene(stack)
+    n = len(ph)
+    exit_side, exit_step, exit_nint = np.zeros(n, np.int8), np.zeros(n, np.int64), np.zeros(n, np.int64)
+    exit_d, exit_ex = np.zeros((n, 3)), np.zeros((n, 3))
+    tally = np.zeros(12, np.int64)
+    trace_loop(scene.intersect1, scene.handle, embree_c.CLOCK_GETTIME, embree_c.rayhit_buffer(), rng, ph.pos, ph.d,
+               ph.ex, ph.medium, ph.nint, ph.passes, ph.wraps, ph.id, stack.packed_geometry, setup.media_index,
+               setup.opaque, dispersive, mueller_module.STOKES_S3_SIGN, P_MIN, eps,
+               _NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol,
+               nonpol is not None, 0.5 * stack.size, stack.periodic, stack.interfaces[0].z_max,
+               stack.interfaces[-1].z_min, setup.max_interactions, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally)
+    scene.check("rtcIntersect1")
+    for key, index in (("missed", T_MISSED), ("lost_sideways", T_LOST), ("sensor_up", T_UP), ("absorbed", T_ABSORBED),
+                       ("bounce_capped", T_CAPPED), ("leaked", T_LEAKED)):
+        counters[key] += int(tally[index])
+    counters["sensor_down" if setup.lower_sensor else "discarded_down"] += int(tally[T_DOWN])
+    out.casts += int(tally[T_CASTS])
+    out.cast_s += tally[T_CAST_NS] * 1e-9
+    out.side_mismatch += int(tally[T_MISMATCH])
+    out.wraps += int(tally[T_WRAPS])
+    out.max_interactions_seen = max(out.max_interactions_seen, int(tally[T_MAX_SEEN]))
+    for side, code in (("up", EXIT_UP), ("down", EXIT_DOWN)):
+        rows = np.nonzero(exit_side == code)[0]
+        rows = rows[np.argsort(exit_step[rows], kind="stable")]
+        exits.add(side, Photons(d=exit_d[rows], ex=exit_ex[rows], nint=exit_nint[rows], ca=ph.ca[rows], sa=ph.sa[rows],
+                                id=rows), np.ones(len(rows), bool))
+
+
+def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = None) -> ChunkSums:
+    """Trace ``n`` photons; add their sums (sensors, energy, counters, timings) to ``into``
+    (a new :class:`ChunkSums` when None) and return it."""
+    t_start = time.perf_counter()
+    check_kernel_cache()
+    half_size = 0.5 * stack.size
+    eps = 1e-6 * (half_size + stack.interfaces[0].z_max - stack.interfaces[-1].z_min + 1.0)
+    out = into if into is not None else ChunkSums()
+    counters = {key: 0 for key in COUNTERS}
+    counters["launched"] = n
+    exits = _Exits()
+    ph, pol, nonpol = _launch(setup, stack, n, rng)
+    k = setup.n_channels
+    media = setup.media_index
+    # interfaces whose relative index varies over the channels; elsewhere one channel serves all
+    dispersive = np.any(media[:-1] != media[:-1, :1], axis=1) | np.any(media[1:] != media[1:, :1], axis=1)
+    trace = _trace_compiled if CAST_BACKEND == "embree_c" else _trace_wavefront
+    trace(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, counters, exits)
     counters["hit"] = n - counters["missed"]
     for key in COUNTERS:
         out.counters[key] += counters[key]

@@ -60,17 +60,30 @@ def test_scene_does_not_pickle():
         pickle.dumps(embree_c.stack_scene(two_layer_stack()))
 
 
-@pytest.mark.parametrize("mueller", [False, True])
-def test_runs_are_bit_identical_with_either_cast(monkeypatch, mueller):
-    scene = scene_from_dict({"name": "t", "layers": [{"material": "dielectric", "ior": 1.5, "roughness": 0.3},
-                                                     {"material": "conductor", "metal": "gold", "roughness": 0.5}],
-                             "wavelengths_nm": [460, 620], "sensor": {"resolution": 32}})
+GOLD_UNDER_COAT = [{"material": "dielectric", "ior": 1.5, "roughness": 0.3},
+                   {"material": "conductor", "metal": "gold", "roughness": 0.5}]
+DARK_CONDUCTOR = [{"material": "conductor", "n": 1.2, "k": 0.05, "roughness": 1.0}]  # R ~ 1 %: Russian roulette
+GLASS_SLAB = [{"material": "dielectric", "ior": 1.5, "roughness": 0.8}, {"material": "dielectric", "ior": 2.4, "roughness": 1.5}]
+
+
+@pytest.mark.parametrize("layers, theta_deg, options, exercised", [
+    (GOLD_UNDER_COAT, 55.0, {}, ()),  # 2 dispersive channels
+    (DARK_CONDUCTOR, 30.0, {}, ("absorbed",)),
+    (GOLD_UNDER_COAT, 55.0, {"mueller": True}, ()),
+    (GLASS_SLAB, 85.0, {"lower_sensor": True, "max_interactions": 6}, ("bounce_capped", "sensor_down", "edge_wraps")),
+])
+def test_compiled_loop_is_bit_identical_to_the_reference_loop(monkeypatch, layers, theta_deg, options, exercised):
+    """The compiled loop (Embree C API) against the Python loop over embreex's ``run``."""
+    scene = scene_from_dict({"name": "t", "layers": layers, "wavelengths_nm": [460, 620], "sensor": {"resolution": 32}})
     out = {}
     for backend in ("embreex", "embree_c"):
         monkeypatch.setattr(tracer, "CAST_BACKEND", backend)
-        out[backend] = run_scene(scene, RunOptions(theta_deg=55.0, photons=20000, seed=4, workers=1, mueller=mueller))
+        out[backend] = run_scene(scene, RunOptions(theta_deg=theta_deg, photons=20000, seed=4, workers=1, **options))
     a, b = out["embreex"], out["embree_c"]
     assert a["counters"] == b["counters"] and a["energy"] == b["energy"]
-    assert a["diagnostics"] == b["diagnostics"]
-    for mode in a["_images"]["up"]:
-        np.testing.assert_array_equal(a["_images"]["up"][mode], b["_images"]["up"][mode])
+    assert a["diagnostics"] == b["diagnostics"] and a["timing"]["casts"] == b["timing"]["casts"]
+    for side in a["_images"]:
+        for mode in a["_images"][side]:
+            np.testing.assert_array_equal(a["_images"][side][mode], b["_images"][side][mode])
+    seen = {**b["counters"], **b["diagnostics"]}
+    assert all(seen[key] > 0 for key in exercised), seen
