@@ -207,16 +207,19 @@ def rayhit_buffer():
 
 
 @njit(cache=True, nogil=True)
-def intersect_rays(intersect1, scene, origins, directions, prim, geom, bary, tfar, rayhit):
+def intersect_rays(intersect1, scene, origins, directions, order, prim, geom, bary, tfar, rayhit):
     """Nearest hit of rays ``origins + t directions`` (float64, cast to float32 as embreex's
     callers do) for ``t`` in ``[0, 1e37]``: ``prim``, ``geom`` (-1 for a miss), ``bary`` = the
-    hit's ``(u, v)``, ``tfar`` = its distance.  ``rayhit``: :func:`rayhit_buffer`."""
+    hit's ``(u, v)``, ``tfar`` = its distance.  Rays are cast one by one in the sequence
+    ``order`` (a permutation of the rays; see :func:`coherent_order`), which changes no result.
+    ``rayhit``: :func:`rayhit_buffer`."""
     base = ((16 - rayhit.ctypes.data % 16) % 16) // 4
     words = rayhit.view(np.uint32)
     address = np.uint64(rayhit.ctypes.data + 4 * base)
     scene = np.uint64(scene)
     intersect1 = np.uint64(intersect1)
-    for i in range(origins.shape[0]):
+    for j in range(order.shape[0]):
+        i = order[j]
         for q in range(3):
             rayhit[base + _ORG + q] = np.float32(origins[i, q])
             rayhit[base + _DIR + q] = np.float32(directions[i, q])
@@ -236,3 +239,33 @@ def intersect_rays(intersect1, scene, origins, directions, prim, geom, bary, tfa
         bary[i, 0] = rayhit[base + _U]
         bary[i, 1] = rayhit[base + _V]
         tfar[i] = rayhit[base + _TFAR]
+
+
+MORTON_BITS = 10  # per axis: a 1024^2 grid of origin cells
+
+
+@njit(cache=True, nogil=True)
+def _spread_bits(v):
+    """The low 16 bits of ``v`` moved to the even bit positions (for a 2-d Morton code)."""
+    v &= 0xFFFF
+    v = (v | (v << 8)) & 0x00FF00FF
+    v = (v | (v << 4)) & 0x0F0F0F0F
+    v = (v | (v << 2)) & 0x33333333
+    v = (v | (v << 1)) & 0x55555555
+    return v
+
+
+@njit(cache=True, nogil=True)
+def coherent_order(origins, directions, half, order, keys):
+    """Fill ``order`` with the rays sorted by upward/downward direction, then by the Morton
+    code of their origin's cell on a ``2^MORTON_BITS`` grid over ``[-half, half]^2``: nearby
+    rays are cast one after the other, so they find the same BVH nodes in the cache.
+    ``keys``: int64 scratch as long as ``order``."""
+    cells = 1 << MORTON_BITS
+    scale = cells / (2.0 * half)
+    for i in range(order.shape[0]):
+        cx = min(max(int((origins[i, 0] + half) * scale), 0), cells - 1)
+        cy = min(max(int((origins[i, 1] + half) * scale), 0), cells - 1)
+        up = 1 if directions[i, 2] > 0.0 else 0
+        keys[i] = (up << (2 * MORTON_BITS)) | (_spread_bits(np.int64(cx)) << 1) | _spread_bits(np.int64(cy))
+    order[:] = np.argsort(keys)

@@ -388,7 +388,7 @@ def _time_to_edge_scalar(x, d, half):
 @njit(cache=True, nogil=True)
 def trace_loop(intersect1, scene, clock_gettime, rayhit, rng, pos, d, ex, medium, nint, passes, wraps, ids, geometry,
                media, opaque, dispersive, s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol, half, periodic, z_top,
-               z_bottom, max_interactions, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally):
+               z_bottom, max_interactions, coherent, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally):
     """Every bounce of a chunk in compiled code: the loop of :func:`trace_chunk`'s reference
     path (``CAST_BACKEND = "embreex"``) step for step, with the same random draws in the same
     order, so its results are bit-identical.
@@ -410,11 +410,17 @@ def trace_loop(intersect1, scene, clock_gettime, rayhit, rng, pos, d, ex, medium
     new_d, new_pos = np.empty((n, 3)), np.empty((n, 3))
     status, max_weight = np.empty(n, np.int8), np.empty(n)
     low = np.empty(n, np.int64)
+    order, keys = np.empty(n, np.int64), np.empty(n, np.int64)
     timespec = np.zeros(2, np.int64)
     m, step = n, 0
     while m > 0:
+        if coherent:
+            embree_c.coherent_order(pos[:m], d[:m], half, order[:m], keys[:m])
+        else:
+            order[:m] = np.arange(m)
         t0 = embree_c.monotonic_ns(clock_gettime, timespec)
-        embree_c.intersect_rays(intersect1, scene, pos[:m], d[:m], prim[:m], iface[:m], bary[:m], tfar[:m], rayhit)
+        embree_c.intersect_rays(intersect1, scene, pos[:m], d[:m], order[:m], prim[:m], iface[:m], bary[:m], tfar[:m],
+                                rayhit)
         tally[T_CAST_NS] += embree_c.monotonic_ns(clock_gettime, timespec) - t0
         tally[T_CASTS] += m
         # ---- misses: exits, edge wraps, losses; the rest (hits and wrapped) kept in order
@@ -538,6 +544,9 @@ def _scale_row(pol, has_pol, nonpol, has_nonpol, row, factor):
 #: "embreex": the reference, the same loop in Python over numpy arrays casting with embreex's
 #: ``run`` (tests/test_embree_c.py: both give bit-identical results)
 CAST_BACKEND = "embree_c"
+#: the compiled loop casts the rays of a step in :func:`~simcore.embree_c.coherent_order`
+#: (results do not depend on it)
+COHERENT_CASTS = True
 
 
 MAX_WRAPS = 1000
@@ -706,7 +715,7 @@ def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, co
                setup.opaque, dispersive, mueller_module.STOKES_S3_SIGN, P_MIN, eps,
                _NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol,
                nonpol is not None, 0.5 * stack.size, stack.periodic, stack.interfaces[0].z_max,
-               stack.interfaces[-1].z_min, setup.max_interactions, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally)
+               stack.interfaces[-1].z_min, setup.max_interactions, COHERENT_CASTS, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally)
     scene.check("rtcIntersect1")
     for key, index in (("missed", T_MISSED), ("lost_sideways", T_LOST), ("sensor_up", T_UP), ("absorbed", T_ABSORBED),
                        ("bounce_capped", T_CAPPED), ("leaked", T_LEAKED)):

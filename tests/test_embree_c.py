@@ -32,7 +32,8 @@ def test_fast_cast_hits_what_embreex_hits():
     scene = embree_c.stack_scene(stack)
     n = len(origins)
     prim, geom, bary, tfar = np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, 2)), np.empty(n)
-    embree_c.intersect_rays(scene.intersect1, scene.handle, origins, d, prim, geom, bary, tfar, embree_c.rayhit_buffer())
+    embree_c.intersect_rays(scene.intersect1, scene.handle, origins, d, np.arange(n), prim, geom, bary, tfar,
+                            embree_c.rayhit_buffer())
     scene.check("intersect_rays")
     ref = stack.medium_scenes[0][0].run(origins.astype(np.float32), d.astype(np.float32), output=1)
     hit = ref["primID"] >= 0
