@@ -32,6 +32,7 @@ round-off let the photon reach the far side of an opaque interface; expected to 
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -204,16 +205,17 @@ class Photons:
         return len(self.pos)
 
 
-_SCRATCH = {}
+_SCRATCH = threading.local()  # per thread: threads may trace chunks side by side
 
 
 def _scratch(name, shape):
-    """A per-process array of ``shape`` reused by every chunk (fresh large arrays are slow to
+    """A per-thread array of ``shape`` reused by every chunk (fresh large arrays are slow to
     fault in): the leading rows of a buffer at least that long.  A chunk's weights live in it
     until its exits are binned."""
-    buf = _SCRATCH.get(name)
+    buffers = _SCRATCH.__dict__
+    buf = buffers.get(name)
     if buf is None or buf.shape[1:] != shape[1:] or len(buf) < shape[0]:
-        buf = _SCRATCH[name] = np.empty(shape)
+        buf = buffers[name] = np.empty(shape)
     return buf[: shape[0]]
 
 

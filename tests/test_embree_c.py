@@ -88,3 +88,29 @@ def test_compiled_loop_is_bit_identical_to_the_reference_loop(monkeypatch, layer
             np.testing.assert_array_equal(a["_images"][side][mode], b["_images"][side][mode])
     seen = {**b["counters"], **b["diagnostics"]}
     assert all(seen[key] > 0 for key in exercised), seen
+
+
+def test_threads_sharing_one_scene_trace_what_one_thread_traces():
+    """The compiled loop holds no GIL and keeps its scratch per thread: chunks traced by two
+    threads at once on one stack sum to exactly what one thread gives."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from simcore.plan import make_plan
+    from simcore.run import heightfield_specs, trace_setup
+
+    scene = scene_from_dict({"name": "t", "layers": GOLD_UNDER_COAT, "wavelengths_nm": [460, 620],
+                             "sensor": {"resolution": 32}, "mesh": {"resolution": [64, 64]}})
+    setup = trace_setup(scene, make_plan(scene), RunOptions(theta_deg=40.0))
+    stack = LayerStack(heightfield_specs(scene))
+
+    def chunk(c):
+        return tracer.trace_chunk(setup, stack, 4000, np.random.default_rng(c))
+
+    alone = [chunk(c) for c in range(4)]
+    with ThreadPoolExecutor(2) as pool:
+        together = list(pool.map(chunk, range(4)))
+    for a, b in zip(alone, together):
+        assert a.counters == b.counters
+        for side in a.pol:
+            np.testing.assert_array_equal(a.pol[side], b.pol[side])
+            np.testing.assert_array_equal(a.nonpol[side], b.nonpol[side])
