@@ -80,7 +80,7 @@ def library():
             ("rtcReleaseScene", None, [p]), ("rtcNewGeometry", p, [p, i]),
             ("rtcSetNewGeometryBuffer", p, [p, i, u, i, ctypes.c_size_t, ctypes.c_size_t]),
             ("rtcCommitGeometry", None, [p]), ("rtcAttachGeometry", u, [p, p]), ("rtcReleaseGeometry", None, [p]),
-            ("rtcIntersect1", None, [p, p, p]),
+            ("rtcIntersect1", None, [p, p, p]), ("rtcIntersect16", None, [p, p, p, p]),
         ):
             fn = getattr(lib, name)
             fn.restype, fn.argtypes = res, args
@@ -119,6 +119,7 @@ class CScene:
         self.check("rtcCommitScene")
         self.handle = int(self.scene)
         self.intersect1 = ctypes.cast(lib.rtcIntersect1, ctypes.c_void_p).value
+        self.intersect16 = ctypes.cast(lib.rtcIntersect16, ctypes.c_void_p).value
 
     def check(self, call: str):
         """Raise :class:`EmbreeError` if the device holds an error (and clear it)."""
@@ -199,6 +200,72 @@ def monotonic_ns(clock_gettime, timespec):
     """``CLOCK_MONOTONIC`` in nanoseconds from compiled code; ``timespec``: 2 int64 of scratch."""
     _call_clock(np.uint64(clock_gettime), np.int32(CLOCK_MONOTONIC), np.uint64(timespec.ctypes.data))
     return timespec[0] * 1000000000 + timespec[1]
+
+
+@intrinsic
+def _call4(typingctx, function, a, b, c):
+    """``((void (*)(void *, void *, void *, void *)) function)(a, b, c, NULL)`` on integer addresses."""
+    sig = types.void(types.uint64, types.uint64, types.uint64, types.uint64)
+
+    def codegen(context, builder, signature, args):
+        void_p = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [void_p] * 4)
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(fn, [builder.inttoptr(v, void_p) for v in args[1:]] + [ir.Constant(void_p, None)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+PACKET = 16
+PACKET_WORDS = 21 * PACKET + 16  # RTCRayHit16 (20 or 21 rows of 16 words) and 64-byte alignment
+
+
+def packet_buffer():
+    """Scratch memory for one ``RTCRayHit16`` and its ``valid`` mask (int32[16])."""
+    return np.zeros(PACKET_WORDS, np.float32), np.zeros(PACKET + 16, np.int32)
+
+
+@njit(cache=True, nogil=True)
+def intersect_packets(intersect16, scene, origins, directions, order, prim, geom, bary, tfar, rayhit, valid):
+    """:func:`intersect_rays` with ``rtcIntersect16``: the rays in sequence ``order`` go to
+    Embree 16 at a time (SoA ``RTCRayHit16``: field ``f`` of lane ``l`` at word ``16 f + l``)."""
+    base = ((64 - rayhit.ctypes.data % 64) % 64) // 4
+    vbase = ((64 - valid.ctypes.data % 64) % 64) // 4
+    words = rayhit.view(np.uint32)
+    address = np.uint64(rayhit.ctypes.data + 4 * base)
+    valid_address = np.uint64(valid.ctypes.data + 4 * vbase)
+    scene = np.uint64(scene)
+    intersect16 = np.uint64(intersect16)
+    n = order.shape[0]
+    for start in range(0, n, PACKET):
+        lanes = min(PACKET, n - start)
+        for l in range(PACKET):
+            valid[vbase + l] = -1 if l < lanes else 0
+            if l >= lanes:
+                continue
+            i = order[start + l]
+            for q in range(3):
+                rayhit[base + PACKET * (_ORG + q) + l] = np.float32(origins[i, q])
+                rayhit[base + PACKET * (_DIR + q) + l] = np.float32(directions[i, q])
+            rayhit[base + PACKET * _TNEAR + l] = 0.0
+            rayhit[base + PACKET * _TIME + l] = 0.0
+            rayhit[base + PACKET * _TFAR + l] = TFAR_MAX
+            words[base + PACKET * _MASK + l] = RAY_MASK_ALL
+            words[base + PACKET * _ID + l] = 0
+            words[base + PACKET * _FLAGS + l] = 0
+            words[base + PACKET * _PRIM + l] = RTC_INVALID_GEOMETRY_ID
+            words[base + PACKET * _GEOM + l] = RTC_INVALID_GEOMETRY_ID
+            words[base + PACKET * _INST + l] = RTC_INVALID_GEOMETRY_ID
+        _call4(intersect16, valid_address, scene, address)
+        for l in range(lanes):
+            i = order[start + l]
+            p, g = words[base + PACKET * _PRIM + l], words[base + PACKET * _GEOM + l]
+            prim[i] = -1 if p == RTC_INVALID_GEOMETRY_ID else np.int64(p)
+            geom[i] = -1 if g == RTC_INVALID_GEOMETRY_ID else np.int64(g)
+            bary[i, 0] = rayhit[base + PACKET * _U + l]
+            bary[i, 1] = rayhit[base + PACKET * _V + l]
+            tfar[i] = rayhit[base + PACKET * _TFAR + l]
 
 
 def rayhit_buffer():

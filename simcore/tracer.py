@@ -388,10 +388,11 @@ def _time_to_edge_scalar(x, d, half):
 
 
 @njit(cache=True, nogil=True)
-def trace_loop(intersect1, scene, clock_gettime, rayhit, rng, pos, d, ex, medium, nint, passes, wraps, ids, geometry,
+def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, valid, rng, pos, d, ex, medium, nint, passes, wraps, ids, geometry,
                media, opaque, dispersive, s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol, half, periodic, z_top,
                z_bottom, max_interactions, coherent, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally):
-    """Every bounce of a chunk in compiled code: the loop of :func:`trace_chunk`'s reference
+    """Every bounce of a chunk in compiled code (casts with ``rtcIntersect16`` if ``packets``, else
+    ``rtcIntersect1``; ``rayhit``, ``valid``: the matching buffers of :mod:`~simcore.embree_c`): the loop of :func:`trace_chunk`'s reference
     path (``CAST_BACKEND = "embreex"``) step for step, with the same random draws in the same
     order, so its results are bit-identical.
 
@@ -421,8 +422,12 @@ def trace_loop(intersect1, scene, clock_gettime, rayhit, rng, pos, d, ex, medium
         else:
             order[:m] = np.arange(m)
         t0 = embree_c.monotonic_ns(clock_gettime, timespec)
-        embree_c.intersect_rays(intersect1, scene, pos[:m], d[:m], order[:m], prim[:m], iface[:m], bary[:m], tfar[:m],
-                                rayhit)
+        if packets:
+            embree_c.intersect_packets(intersect16, scene, pos[:m], d[:m], order[:m], prim[:m], iface[:m], bary[:m],
+                                       tfar[:m], rayhit, valid)
+        else:
+            embree_c.intersect_rays(intersect1, scene, pos[:m], d[:m], order[:m], prim[:m], iface[:m], bary[:m],
+                                    tfar[:m], rayhit)
         tally[T_CAST_NS] += embree_c.monotonic_ns(clock_gettime, timespec) - t0
         tally[T_CASTS] += m
         # ---- misses: exits, edge wraps, losses; the rest (hits and wrapped) kept in order
@@ -549,6 +554,8 @@ CAST_BACKEND = "embree_c"
 #: the compiled loop casts the rays of a step in :func:`~simcore.embree_c.coherent_order`
 #: (results do not depend on it)
 COHERENT_CASTS = True
+#: cast 16 rays at a time (``rtcIntersect16``; same hits, see tests/test_embree_c.py) instead of one
+PACKET_CASTS = False
 
 
 MAX_WRAPS = 1000
@@ -712,13 +719,15 @@ def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, co
     exit_side, exit_step, exit_nint = np.zeros(n, np.int8), np.zeros(n, np.int64), np.zeros(n, np.int64)
     exit_d, exit_ex = np.zeros((n, 3)), np.zeros((n, 3))
     tally = np.zeros(12, np.int64)
-    trace_loop(scene.intersect1, scene.handle, embree_c.CLOCK_GETTIME, embree_c.rayhit_buffer(), rng, ph.pos, ph.d,
-               ph.ex, ph.medium, ph.nint, ph.passes, ph.wraps, ph.id, stack.packed_geometry, setup.media_index,
-               setup.opaque, dispersive, mueller_module.STOKES_S3_SIGN, P_MIN, eps,
+    rayhit, valid = embree_c.packet_buffer()  # serves single rays too
+    trace_loop(scene.intersect1, scene.intersect16, PACKET_CASTS, scene.handle, embree_c.CLOCK_GETTIME, rayhit, valid,
+               rng, ph.pos, ph.d, ph.ex, ph.medium, ph.nint, ph.passes, ph.wraps, ph.id, stack.packed_geometry,
+               setup.media_index, setup.opaque, dispersive, mueller_module.STOKES_S3_SIGN, P_MIN, eps,
                _NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol,
                nonpol is not None, 0.5 * stack.size, stack.periodic, stack.interfaces[0].z_max,
-               stack.interfaces[-1].z_min, setup.max_interactions, COHERENT_CASTS, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally)
-    scene.check("rtcIntersect1")
+               stack.interfaces[-1].z_min, setup.max_interactions, COHERENT_CASTS, exit_side, exit_step, exit_d, exit_ex,
+               exit_nint, tally)
+    scene.check("rtcIntersect16" if PACKET_CASTS else "rtcIntersect1")
     for key, index in (("missed", T_MISSED), ("lost_sideways", T_LOST), ("sensor_up", T_UP), ("absorbed", T_ABSORBED),
                        ("bounce_capped", T_CAPPED), ("leaked", T_LEAKED)):
         counters[key] += int(tally[index])

@@ -26,15 +26,25 @@ def rays(stack, n, rng):
     return origins, d / np.linalg.norm(d, axis=1)[:, None]
 
 
-def test_fast_cast_hits_what_embreex_hits():
+@pytest.mark.parametrize("packets", [False, True])
+@pytest.mark.parametrize("coherent", [False, True])
+def test_fast_cast_hits_what_embreex_hits(packets, coherent):
     stack = two_layer_stack()
-    origins, d = rays(stack, 200000, np.random.default_rng(5))
+    origins, d = rays(stack, 200003, np.random.default_rng(5))  # not a multiple of 16: a partial packet
     scene = embree_c.stack_scene(stack)
     n = len(origins)
     prim, geom, bary, tfar = np.empty(n, np.int64), np.empty(n, np.int64), np.empty((n, 2)), np.empty(n)
-    embree_c.intersect_rays(scene.intersect1, scene.handle, origins, d, np.arange(n), prim, geom, bary, tfar,
-                            embree_c.rayhit_buffer())
-    scene.check("intersect_rays")
+    order = np.arange(n)
+    if coherent:
+        embree_c.coherent_order(origins, d, 0.5 * stack.size, order, np.empty(n, np.int64))
+        assert np.array_equal(np.sort(order), np.arange(n)) and not np.array_equal(order, np.arange(n))
+    if packets:
+        embree_c.intersect_packets(scene.intersect16, scene.handle, origins, d, order, prim, geom, bary, tfar,
+                                   *embree_c.packet_buffer())
+    else:
+        embree_c.intersect_rays(scene.intersect1, scene.handle, origins, d, order, prim, geom, bary, tfar,
+                                embree_c.rayhit_buffer())
+    scene.check("intersect")
     ref = stack.medium_scenes[0][0].run(origins.astype(np.float32), d.astype(np.float32), output=1)
     hit = ref["primID"] >= 0
     assert 0.2 < hit.mean() < 0.9  # both hits and misses are exercised
@@ -73,8 +83,10 @@ GLASS_SLAB = [{"material": "dielectric", "ior": 1.5, "roughness": 0.8}, {"materi
     (GOLD_UNDER_COAT, 55.0, {"mueller": True}, ()),
     (GLASS_SLAB, 85.0, {"lower_sensor": True, "max_interactions": 6}, ("bounce_capped", "sensor_down", "edge_wraps")),
 ])
-def test_compiled_loop_is_bit_identical_to_the_reference_loop(monkeypatch, layers, theta_deg, options, exercised):
+@pytest.mark.parametrize("packets", [False, True])
+def test_compiled_loop_is_bit_identical_to_the_reference_loop(monkeypatch, layers, theta_deg, options, exercised, packets):
     """The compiled loop (Embree C API) against the Python loop over embreex's ``run``."""
+    monkeypatch.setattr(tracer, "PACKET_CASTS", packets)
     scene = scene_from_dict({"name": "t", "layers": layers, "wavelengths_nm": [460, 620], "sensor": {"resolution": 32}})
     out = {}
     for backend in ("embreex", "embree_c"):
