@@ -36,6 +36,10 @@ from simcore.surfaces.stack import LayerStack
 from simcore.run import heightfield_specs
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+#: issue 13's targets: photons/s against the baseline, share of trace time in ray casts, 2 / 1 workers
+BASELINE_TARGET_SPEEDUP = 2.0
+TARGET_CAST_FRACTION = 0.80
+TARGET_TWO_WORKERS = 1.85
 SCENES = os.path.join(HERE, "..", "configs", "scenes")
 
 
@@ -77,12 +81,39 @@ def replayed_cast_rate(scene, theta, photons, stack: LayerStack, repeat) -> floa
         stack._scenes = (scenes, ids)
         tracer.CAST_BACKEND = backend
     n = sum(len(o) for o, _ in recorder.rays)
+    from simcore import embree_c
 
-    def replay():
+    c_scene = embree_c.stack_scene(stack)
+    rayhit, valid = embree_c.packet_buffer()
+    batches = []
+    for o, d in recorder.rays:
+        o64, d64, m = o.astype(np.float64), d.astype(np.float64), len(o)
+        morton = np.empty(m, np.int64)
+        embree_c.coherent_order(o64, d64, 0.5 * stack.size, morton, np.empty(m, np.int64))
+        batches.append((o64, d64, np.arange(m), morton, (np.empty(m, np.int64), np.empty(m, np.int64), np.empty((m, 2)), np.empty(m))))
+
+    def embreex_run():
         for o, d in recorder.rays:
             scenes[0].run(o, d, output=1)
 
-    return n / median_time(replay, repeat)[0]
+    def c_api(packets, coherent):
+        def replay():
+            for o, d, launch, morton, out in batches:
+                order = morton if coherent else launch
+                if packets:
+                    embree_c.intersect_packets(c_scene.intersect16, c_scene.handle, o, d, order, *out, rayhit, valid)
+                else:
+                    embree_c.intersect_rays(c_scene.intersect1, c_scene.handle, o, d, order, *out, rayhit)
+        return replay
+
+    o, d, launch, morton, out = batches[0]
+    embree_c.intersect_rays(c_scene.intersect1, c_scene.handle, o, d, launch[:1], *out, rayhit)  # load the kernels
+    embree_c.intersect_packets(c_scene.intersect16, c_scene.handle, o, d, launch[:1], *out, rayhit, valid)
+    rates = {"embreex run": embreex_run}
+    for packets in (False, True):
+        for coherent in (False, True):
+            rates[f"C API {'rtcIntersect16' if packets else 'rtcIntersect1 '}, {'Morton' if coherent else 'launch'} order"] = c_api(packets, coherent)
+    return {label: n / median_time(fn, repeat)[0] for label, fn in rates.items()}
 
 
 def bench_scene(name, theta, resolution, photons, repeat, scaling_photons):
@@ -120,25 +151,23 @@ def bench_scene(name, theta, resolution, photons, repeat, scaling_photons):
     print(f"\n== {name} theta={theta} mesh {resolution}^2 x {len(scene.layers)} layers, {len(wl)} wavelengths, {photons} photons (median of {repeat})")
     print(f"  photons/s (1 worker, paired)      {photons / p['trace']:12.0f}")
     print(f"  casts/s in the tracer             {p['casts'] / p['cast']:12.0f}   ({p['casts'] / photons:.2f} casts/photon)")
-    print(f"  raw embreex casts/s, same rays    {raw:12.0f}   (the paired run's own rays re-cast in the same batches)")
-    print(f"  fraction of trace time in Embree  {p['cast'] / p['trace']:12.2f}   target >= 0.50")
+    print("  raw casts/s of the paired run's own rays re-cast in the same batches:")
+    for label, rate in raw.items():
+        print(f"    {label:38s} {rate:12.0f}")
+    print(f"  fraction of trace time in Embree  {p['cast'] / p['trace']:12.2f}   target >= {TARGET_CAST_FRACTION:g}")
     print(f"  paired {len(wl)}-wl / nonpol 1-wl time    {p['trace'] / long_['trace']:12.2f}   target <= 1.5   "
           f"(1 wl = {longest:g} nm, {long_['casts'] / photons:.2f} casts/photon)")
     print(f"    same, 1 wl = {wl[0]:g} nm            {p['trace'] / first['trace']:12.2f}   "
           f"({first['casts'] / photons:.2f} casts/photon); per cast: {(p['trace'] / p['casts']) / (first['trace'] / first['casts']):.2f}")
     print(f"  mueller / stokes time             {rows['mueller']['trace'] / p['trace']:12.2f}   target <= 1.3")
     phase = {w: scaling[w][1]["timing"]["trace_s"] - scaling[w][1]["timing"]["setup_s"] for w in (1, 2)}
-    print(f"  1 worker / 2 workers wall         {scaling[1][0] / scaling[2][0]:12.2f}   target >= 1.7 (on 2 cores; "
+    print(f"  1 worker / 2 workers wall         {scaling[1][0] / scaling[2][0]:12.2f}   target >= {TARGET_TWO_WORKERS:g} (on 2 cores; "
           f"{scaling_photons} photons, whole run; identical images: {same})")
     print(f"    tracing phase only              {phase[1] / phase[2]:12.2f}   (without the serial mesh, Embree build, outputs)")
     print(f"  mesh build (heightfield + trimesh) {p['mesh']:11.2f} s;  Embree build + kernel loading {p['setup']:.2f} s (once per run)")
 
 
 # ------------------------------------------------------------------ --baseline REV
-#: the issue's targets
-BASELINE_TARGET_SPEEDUP = 2.0
-TARGET_CAST_FRACTION = 0.80
-TARGET_TWO_WORKERS = 1.85
 
 
 def measure(job: dict) -> dict:
