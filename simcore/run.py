@@ -8,7 +8,6 @@ added in order at the end.  Results therefore do not depend on the number of wor
 
 from __future__ import annotations
 
-import json
 import multiprocessing as mp
 import os
 import platform
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import io
 from .errors import InputError
 from .plan import Plan, make_plan
 from .scene import Scene
@@ -344,24 +344,9 @@ def write_batches(path, batches, resolution: int, n_wavelengths: int):
         if batches and batches[0][i] is not None:
             imgs = np.stack([b[i] / (max(n, 1) * area) for n, b in zip(n_hit, batches)])
             arrays[mode] = np.broadcast_to(imgs, imgs.shape[:3] + (n_wavelengths,)).astype(np.float32)
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+    io.write_npz(path, **arrays)
 
 
 def write_json(path, data):
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=_json_default))
-    os.replace(tmp, path)
-
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if hasattr(obj, "__dict__"):
-        return obj.__dict__
-    raise TypeError(type(obj).__name__)
+    """``summary.json`` and other run records (atomic, :mod:`simcore.io`)."""
+    io.write_json(path, data)

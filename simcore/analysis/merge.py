@@ -21,11 +21,11 @@ The merged directory has the layout of a run (so ``simcore table`` works on it) 
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
+from .. import io
 from ..errors import InputError
 from ..sensor import read_exr, wavelength_tag, write_exr
 
@@ -148,19 +148,9 @@ def merge_runs(chunk_dirs, out_dir) -> dict:
     write_exr(out / "sensor.exr", {k: v.astype(np.float32) for k, v in images.items()})
     if len(chunk_dirs) >= 2:
         halves = half_images(channels, n_hit, summaries[0]["wavelengths_nm"])
-        arrays = {k: v for k, v in halves.items() if v is not None}
-        tmp = out / f".halves.{os.getpid()}.tmp.npz"
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, out / "halves.npz")
-    _write_json(out / "summary.json", merged)
+        io.write_npz(out / "halves.npz", **{k: v for k, v in halves.items() if v is not None})
+    io.write_json(out / "summary.json", merged)
     return merged
-
-
-def _write_json(path, data):
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
 
 
 def energy_standard_errors(summary: dict, mode: str = "nonpol") -> dict:

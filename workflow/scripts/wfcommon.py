@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import csv
 import hashlib
@@ -144,19 +143,19 @@ def heitz_entries(path=HEITZ_TABLE) -> list[dict]:
     return out
 
 
-@contextlib.contextmanager
 def atomic_output(path):
-    """Yield a hidden temporary path beside ``path`` (same suffix) and rename it to ``path`` when
-    the block succeeds: a killed job never leaves a partial output that Snakemake would trust."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    yield tmp
-    tmp.replace(path)
+    """A temporary path beside ``path`` that replaces it when the block succeeds and is removed when
+    it fails (:func:`simcore.io.atomic_path`): a killed job never leaves a partial output that
+    Snakemake would trust."""
+    from simcore.io import atomic_path
+
+    return atomic_path(path)
 
 
 def write_text_atomic(path, text: str):
-    with atomic_output(path) as tmp:
-        tmp.write_text(text)
+    from simcore.io import write_text
+
+    write_text(path, text)
 
 
 def write_generated_scene(path, scene: dict, source, note: str):
@@ -166,9 +165,7 @@ def write_generated_scene(path, scene: dict, source, note: str):
 
 
 def save_figure(fig, path, dpi: int = 110):
-    """Save a matplotlib figure atomically (:func:`atomic_output`) and close it."""
-    import matplotlib.pyplot as plt
+    """Save a matplotlib figure atomically (:func:`simcore.io.save_figure`) and close it."""
+    from simcore.io import save_figure as _save
 
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, dpi=dpi)
-        plt.close(fig)
+    _save(fig, path, dpi=dpi)
