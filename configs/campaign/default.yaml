@@ -1,11 +1,13 @@
 # Profile `default`: the whole campaign and the Heitz comparison in about an hour on 2 cores.
 # Select another with `snakemake --config profile=smoke`; override any value with --config.
-# Budget (measured, see workflow/README.md): sims 1-16 x 4 angles x 2 chunks of 7.5e5 photons
-# (1.5e6 per simulation and angle) at the scenes' own meshes, analysed on a 32^2 grid (coarse
-# enough for this photon budget; 64^2 reported beside it); Heitz: 4 chunks x 5e4 = 2e5 photons
-# per entry (binomial SE <= sqrt(0.25/2e5) = 0.0011 < 0.002) at two mesh resolutions.
+# Budget: sims 1-16 x 4 angles, each entry answered to the targets below in rounds of chunks of
+# 524 288 photons (8 batches each): 2 chunks in round 1, then what its interval needs, up to 16
+# chunks (8.4e6 photons), at most 7e7 photons per adaptive round over all entries, 3 rounds in all;
+# the scenes' own meshes, 5-degree polar cells (10-degree cells and the 32^2, 64^2 Cartesian grids
+# reported beside). Heitz: 4 chunks x 5e4 = 2e5 photons per entry (binomial SE <= sqrt(0.25/2e5)
+# = 0.0011 < 0.002) at two mesh resolutions.
 profile: default
-description: campaign at reduced photon counts, Heitz comparison with SE < 0.002 (about 1 h on 2 cores)
+description: every entry answered to its accuracy target or its photon cap, Heitz comparison with SE < 0.002 (about 1 h on 2 cores)
 outdir: results
 simulate:
   photons_per_chunk: 524288   # one simulate job: 8 independent batches of chunk_photons
@@ -53,7 +55,7 @@ targets:              # what counts as an answer (docs/statistics.md)
   initial_chunks: 2
   max_chunks: 16
   rounds: 3
-  round_photons: 100000000     # ~1400 CPU-s at ~70 k photons/s: ~12 min of the 2 cores
+  round_photons: 70000000      # ~1000 CPU-s at ~70 k photons/s: ~9 min of the 2 cores
 realisation:          # does the surface realisation matter for ADM? (rule realisation)
   sims: [sim01, sim07]
   theta_deg: 60

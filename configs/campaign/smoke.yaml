@@ -1,7 +1,7 @@
 # Profile `smoke`: checks the plumbing end to end in a few minutes (numbers are NOT results:
 # coarse meshes that under-resolve the roughness, tiny photon counts).
 profile: smoke
-description: plumbing check - every rule, tiny photon counts, coarse meshes
+description: plumbing check - every rule and all 64 entries in 2 allocation rounds, tiny photon counts, coarse meshes
 outdir: results/smoke
 simulate:
   photons_per_chunk: 16384   # one simulate job: 8 independent batches of chunk_photons
