@@ -1,6 +1,6 @@
 # Profile `paper`: paper-scale photon counts for a cluster (see configs/slurm/config.yaml):
-# sims 1-16 x 4 angles x 20 chunks of 5e6 photons (1e8 per simulation and angle, the order of
-# the paper's runs), sensor 256^2 analysed on 64^2; Heitz: 1e7 photons per entry (SE <= 1.6e-4)
+# sims 1-16 x 4 angles, each entry answered in rounds of chunks of 4.2e6 photons, up to 64 chunks
+# (2.7e8 per entry, the order of the paper's runs), sensor 256^2 on 2.5-degree polar cells; Heitz: 1e7 photons per entry (SE <= 1.6e-4)
 # at the default mesh and at twice its resolution.
 profile: paper
 description: paper-scale campaign for a SLURM cluster
