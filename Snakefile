@@ -1,4 +1,4 @@
-# The campaign of SPEC §6-7 as one workflow (see workflow/README.md).
+# The campaign (paper §5) and its validations (paper §4) as one workflow (see workflow/README.md).
 #
 #   snakemake --cores 2                        # profile `default`: campaign, validations, studies
 #   snakemake --cores 2 --config profile=smoke # a few minutes

@@ -1,4 +1,4 @@
-"""Command line: ``simcore run | table | plan`` (interface of SPEC §10).
+"""Command line: ``simcore run | table | plan``.
 
 Bad input is reported as one line ``simcore: error: FIELD: problem (allowed: RANGE)`` with
 exit code 2, before any work starts and without leaving partial output.

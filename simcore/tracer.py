@@ -1,4 +1,4 @@
-"""Wavefront photon tracer through a layer stack (paper §3.3, SPEC §3).
+"""Wavefront photon tracer through a layer stack (paper §3.3).
 
 Photons are traced in batches: every step casts all live photons with one Embree scene of
 all interfaces, then applies one scattering event to every photon that hit.  The whole loop

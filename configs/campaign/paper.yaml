@@ -52,6 +52,49 @@ targets:              # what counts as an answer (docs/statistics.md)
   max_chunks: 64
   rounds: 4
   round_photons: 20000000000
+scatmech:             # the SCATMECH comparison (workflow/rules/scatmech.smk)
+  cases:              # case -> [scene file configs/scenes/<scene>.yaml, incidence angle in degrees]
+    silver400_t40: [scatmech_silver400, 40.0]           # the paper's Fig. 4 case
+    aluminium450_t80: [scatmech_aluminium450, 80.0]     # a conductor at grazing incidence
+    gold670_t60: [scatmech_gold670, 60.0]               # gold at 670 nm (McPeak)
+    dielectric1.5_t56.3: [scatmech_dielectric1.5, 56.3] # near Brewster (atan 1.5 = 56.31 deg)
+  photons: 4000000      # per run
+  meshes: 32          # surface realisations (mesh.seed = 1..meshes), >= 2
+  sensor: 128          # pixels per edge (figures)
+  rebin: 4            # sensor pixels per analysis cell per edge
+  n_sub: 3            # sub-samples per pixel edge of the analytic images
+  n_azimuth: 64        # azimuths of the analytic shadowing average
+  lobe_fraction: 0.05 # the lobe: SCATMECH m00 above this fraction of its maximum
+ellipsometry:         # the virtual ellipsometer (workflow/rules/ellipsometry.smk)
+  thetas: [30, 45, 60]
+  wavelength_nm: 670.0
+  acceptance_deg: [2.5, 1.0, 5.0]   # detector half-angles; the first is plotted, the others show sensitivity
+  exit_half_range_deg: 20.0
+  exit_step_deg: 2.0
+  sandpaper_config: configs/sandpaper/p1200.yaml
+  gold_scene: configs/scenes/ellipsometry_gold_a0.3.yaml
+  measured: null      # a measured-data CSV to overlay (reference_data/ellipsometer_format.md)
+  photons: 64000000    # per (surface, incidence angle)
+  meshes: 128          # sandpaper realisations x 1 batch each, >= 2
+  batches: 16         # gold: batches on the scene's mesh, >= 2
+accuracy:             # what accuracy costs in time (workflow/rules/accuracy.smk)
+  cases: {sim01: 60.0, sim06: 60.0, sim07: 60.0}   # scene -> incidence angle of the study
+  reference_photons: 20000000
+  photons: [10000, 100000, 1000000, 3000000, 10000000]
+  equal_time_photons: 2000000
+  mesh_resolutions: [128, 256, 512, 1024, 2048]
+  mesh_photons: 2000000
+  wavelength_photons: 1000000
+  mode_photons: 1000000
+  sensor: 256
+  grid: 64
+  pilot: true
+  pilot_photons: 1000000
+  skip_photons: 200000
+  skip_repeats: 3
+  theta_deg: 60.0     # the planner decisions and the exact-skip costs
+  tolerance: 0.01     # the planner's approximate-skip tolerance in the decisions table
+  runtime_min: 1440
 realisation:          # does the surface realisation matter for ADM? (rule realisation)
   sims: [sim01, sim07]
   theta_deg: 60

@@ -1,4 +1,4 @@
-"""Difference magnitudes between polarised and non-polarised BRDFs (paper §5, SPEC §5).
+"""Difference magnitudes between polarised and non-polarised BRDFs (paper §5).
 
 Per analysis cell and wavelength ``DM_l = |f_pol - f_nonpol| / f_pol``; ``ADM`` = mean over
 wavelengths, ``MDM`` = max over wavelengths.  ``f`` is the S0 BRDF image (all bounce orders).

@@ -6,26 +6,13 @@
 #   snakemake --cores 2 accuracy                        # default profile (about 10 min)
 #   snakemake --cores 2 accuracy --config profile=smoke # plumbing check
 #
-# Settings: the `accuracy` section of the config if the profile has one, else the defaults
-# below for the profile's name.
+# Settings: the `accuracy` section of the profile (configs/campaign/*.yaml, described in
+# workflow/schemas/config.schema.yaml), e.g. --config "accuracy={skip_photons: 20000}".
 
-ACCURACY_CASES = {"sim01": 60.0, "sim06": 60.0, "sim07": 60.0}
-
-_ACCURACY_PROFILES = {
-    "smoke": {"reference_photons": 20000, "photons": [2000, 5000, 10000], "equal_time_photons": 8000,
-              "mesh_resolutions": [64, 128], "mesh_photons": 5000, "wavelength_photons": 4000,
-              "mode_photons": 4000, "sensor": 32, "grid": 8, "pilot": False, "pilot_photons": 0, "skip_photons": 2000},
-    "default": {"reference_photons": 1000000, "photons": [10000, 30000, 100000, 300000],
-                "equal_time_photons": 200000, "mesh_resolutions": [128, 256, 512, 1024], "mesh_photons": 200000,
-                "wavelength_photons": 200000, "mode_photons": 100000, "sensor": 128, "grid": 32,
-                "pilot": True, "pilot_photons": 100000, "skip_photons": 50000},
-    "paper": {"reference_photons": 20000000, "photons": [10000, 100000, 1000000, 3000000, 10000000],
-              "equal_time_photons": 2000000, "mesh_resolutions": [128, 256, 512, 1024, 2048],
-              "mesh_photons": 2000000, "wavelength_photons": 1000000, "mode_photons": 1000000, "sensor": 256,
-              "grid": 64, "pilot": True, "pilot_photons": 1000000, "skip_photons": 200000},
-}
-ACC = wfcommon.deep_merge(_ACCURACY_PROFILES.get(config["profile"], _ACCURACY_PROFILES["default"]),
-                          dict(config.get("accuracy") or {}))
+ACC = config["accuracy"]
+ACCURACY_CASES = {scene: float(theta) for scene, theta in ACC["cases"].items()}
+# the realisation study runs the campaign's own scenes: those of its scenes the profile simulates
+REALISATION_SIMS = [s for s in config["realisation"]["sims"] if s in CAMPAIGN]
 if int(ACC["sensor"]) % int(ACC["grid"]):
     _config_error("accuracy.grid", f"{ACC['grid']} does not divide accuracy.sensor {ACC['sensor']}")
 
@@ -45,7 +32,7 @@ rule accuracy_study:
     threads: 1
     resources:
         mem_mb=6000,
-        runtime=lambda w: 20 if config["profile"] == "smoke" else 120 if config["profile"] == "default" else 1440,
+        runtime=ACC["runtime_min"],
     conda:
         "../envs/simcore.yaml"
     log:
@@ -82,8 +69,8 @@ rule planner_decisions:
                    category="4. Accuracy and cost", subcategory="planner"),
         md=f"{OUT}/accuracy/planner_decisions.md",
     params:
-        theta_deg=60.0,
-        tolerance=0.01,
+        theta_deg=ACC["theta_deg"],
+        tolerance=ACC["tolerance"],
         photons=ACC["pilot_photons"],
         pilot=ACC["pilot"],
     threads: 1
@@ -105,9 +92,9 @@ rule skip_cost:
     output:
         f"{OUT}/accuracy/skips/{{scene}}.json",
     params:
-        theta_deg=60.0,
+        theta_deg=ACC["theta_deg"],
         photons=ACC["skip_photons"],
-        repeats=3,
+        repeats=ACC["skip_repeats"],
     threads: 1
     resources:
         mem_mb=6000,
@@ -130,7 +117,7 @@ rule skip_savings:
                    category="4. Accuracy and cost", subcategory="planner"),
         md=f"{OUT}/accuracy/skip_savings.md",
     params:
-        theta_deg=60.0,
+        theta_deg=ACC["theta_deg"],
         photons=ACC["skip_photons"],
     conda:
         "../envs/simcore.yaml"
@@ -162,7 +149,7 @@ rule realisation:
         chunk_photons=SIM["chunk_photons"],
         photons_per_chunk=SIM["photons_per_chunk"],
     wildcard_constraints:
-        scene="|".join(config["realisation"]["sims"]) or "none",
+        scene="|".join(REALISATION_SIMS) or "none",
     threads: 1
     resources:
         mem_mb=4000,
@@ -178,7 +165,7 @@ rule realisation:
 rule realisation_table:
     """The realisation study of every scene it names, as one table."""
     input:
-        expand(f"{OUT}/accuracy/realisation/{{scene}}.json", scene=config["realisation"]["sims"]),
+        expand(f"{OUT}/accuracy/realisation/{{scene}}.json", scene=REALISATION_SIMS),
     output:
         md=report(f"{OUT}/accuracy/realisation.md", caption="../report/realisation.rst",
                   category="4. Accuracy and cost", subcategory="surface realisation"),

@@ -1,4 +1,4 @@
-# The virtual ellipsometer (paper §4.3-4.4, Figs. 6-9; SPEC §7 "Ellipsometry"):
+# The virtual ellipsometer (paper §4.3-4.4, Figs. 6-9):
 #
 #   snakemake --cores 2 ellipsometry                        # default profile (about 6 min on 2 cores)
 #   snakemake --cores 2 ellipsometry --config profile=smoke # plumbing check (about 1 min; not results)
@@ -18,34 +18,13 @@
 # else $SIMCORE_ELLIPSOMETER_DATA, else reference_data/ellipsometer_measured.csv if that file exists;
 # the figures then overlay it and the note quantifies the agreement.
 #
-# Settings: the `ellipsometry` section of the config if the profile has one (it is not part of
-# workflow/schemas/config.schema.yaml yet), else the defaults below for the profile's name.
+# Settings: the `ellipsometry` section of the profile (configs/campaign/*.yaml, described in
+# workflow/schemas/config.schema.yaml), e.g. --config "ellipsometry={meshes: 8}".
 
 import os
 import re
 
-_ELL_COMMON = {
-    "thetas": [30, 45, 60],
-    "wavelength_nm": 670.0,
-    "acceptance_deg": [2.5, 1.0, 5.0],  # detector half-angles; the first is plotted, the others show sensitivity
-    "exit_half_range_deg": 20.0,
-    "exit_step_deg": 2.0,
-    "sandpaper_config": "configs/sandpaper/p1200.yaml",
-    "gold_scene": "configs/scenes/ellipsometry_gold_a0.3.yaml",
-    "measured": None,
-}
-_ELL_PROFILES = {
-    # photons per (surface, incidence angle); sandpaper: `meshes` realisations x 1 batch each
-    # (its AOP/DOLP noise is dominated by the finite number of facets of a patch, not by photons);
-    # gold: `batches` batches on the scene's mesh.  Standard errors from the batch scatter.
-    "smoke": {"photons": 24000, "meshes": 2, "batches": 4},
-    "default": {"photons": 6400000, "meshes": 32, "batches": 8},
-    "paper": {"photons": 64000000, "meshes": 128, "batches": 16},
-}
-ELL = wfcommon.deep_merge(
-    wfcommon.deep_merge(_ELL_COMMON, _ELL_PROFILES.get(config["profile"], _ELL_PROFILES["default"])),
-    dict(config.get("ellipsometry") or {}),
-)
+ELL = config["ellipsometry"]
 if int(ELL["meshes"]) < 2 or int(ELL["batches"]) < 2:
     _config_error("ellipsometry.meshes", "meshes and batches must be >= 2 (standard errors)")
 if int(ELL["photons"]) < int(ELL["meshes"]) or int(ELL["photons"]) < int(ELL["batches"]):

@@ -1,4 +1,4 @@
-# The Heitz 2016 energy-split comparison (paper §4.1, Tables 1-2; SPEC §7): every entry of
+# The Heitz 2016 energy-split comparison (paper §4.1, Tables 1-2): every entry of
 # reference_data/heitz_energy_tables.csv at every mesh factor of heitz.mesh_factors.
 
 

@@ -1,4 +1,4 @@
-# SCATMECH comparison (paper §4.2, Fig. 4; SPEC §7 "SCATMECH"):
+# SCATMECH comparison (paper §4.2, Fig. 4):
 #
 #   snakemake --cores 2 scatmech                        # default profile (about 15 min on 2 cores)
 #   snakemake --cores 2 scatmech --config profile=smoke # plumbing check (about 3 min; not results)
@@ -10,30 +10,13 @@
 # {OUT}/scatmech/: scatmech_comparison.csv/.md (the table), scatmech_shadowing.csv, per-case
 # comparison.json and the figures (maps_<case>.png, shadowing.png) registered in the report.
 #
-# Settings: the `scatmech` section of the config if the profile has one (it is not part of
-# workflow/schemas/config.schema.yaml yet), else the defaults below for the profile's name.
+# Settings: the `scatmech` section of the profile (configs/campaign/*.yaml, described in
+# workflow/schemas/config.schema.yaml), e.g. --config "scatmech={meshes: 4}".
 
 import re
 
-SCATMECH_CASES = {
-    # case: (scene file configs/scenes/<scene>.yaml, incidence angle in degrees)
-    "silver400_t40": ("scatmech_silver400", 40.0),  # the paper's Fig. 4 case
-    "aluminium450_t80": ("scatmech_aluminium450", 80.0),  # a conductor at grazing incidence
-    "gold670_t60": ("scatmech_gold670", 60.0),  # gold at 670 nm (McPeak)
-    "dielectric1.5_t56.3": ("scatmech_dielectric1.5", 56.3),  # near Brewster (atan 1.5 = 56.31 deg)
-}
-
-_SCATMECH_PROFILES = {
-    # photons per run; meshes = surface realisations; sensor = pixels per edge (figures);
-    # rebin = sensor pixels per analysis cell per edge (metrics on sensor/rebin cells)
-    "smoke": {"photons": 20000, "meshes": 2, "sensor": 32, "rebin": 2, "n_sub": 2, "n_azimuth": 8},
-    "default": {"photons": 500000, "meshes": 16, "sensor": 64, "rebin": 2, "n_sub": 3, "n_azimuth": 64},
-    "paper": {"photons": 4000000, "meshes": 32, "sensor": 128, "rebin": 4, "n_sub": 3, "n_azimuth": 64},
-}
-SCM = wfcommon.deep_merge(
-    _SCATMECH_PROFILES.get(config["profile"], _SCATMECH_PROFILES["default"]),
-    {"lobe_fraction": 0.05, **dict(config.get("scatmech") or {})},
-)
+SCM = config["scatmech"]
+SCATMECH_CASES = {case: (str(scene), float(theta)) for case, (scene, theta) in SCM["cases"].items()}
 if int(SCM["meshes"]) < 2:
     _config_error("scatmech.meshes", f"{SCM['meshes']} (allowed: >= 2, for the standard errors)")
 if int(SCM["sensor"]) % int(SCM["rebin"]):

@@ -1,4 +1,4 @@
-# Summary tables (per simulation x angle and per simulation), the trends of SPEC §6, and a
+# Summary tables (per simulation x angle and per simulation), the trends of the paper's §5.4, and a
 # figure comparing our maxima with the paper's Tables 3-4.
 
 
@@ -26,7 +26,7 @@ rule summary:
             f"{OUT}/summary/trends.csv",
             caption="../report/trends.rst",
             category="0. Summary",
-            labels={"table": "trends of SPEC 6"},
+            labels={"table": "trends of the paper (§5.4)"},
         ),
         counts=f"{OUT}/summary/status_counts.json",
         md=f"{OUT}/summary/summary.md",

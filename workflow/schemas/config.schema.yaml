@@ -4,7 +4,7 @@ description: >
   any --config values). Validated at workflow start by snakemake.utils.validate.
 type: object
 additionalProperties: false
-required: [profile, outdir, simulate, mesh, sensor, campaign, analysis, targets, realisation, heitz, resources, render]
+required: [profile, outdir, simulate, mesh, sensor, campaign, analysis, targets, scatmech, ellipsometry, accuracy, realisation, heitz, resources, render]
 properties:
   profile:
     type: string
@@ -208,6 +208,205 @@ properties:
         minimum: 1
         maximum: 1000000000000
         description: photons an adaptive round may add over all entries (granted cheapest answer first)
+  scatmech:
+    type: object
+    additionalProperties: false
+    required: [cases, photons, meshes, sensor, rebin, n_sub, n_azimuth, lobe_fraction]
+    description: the SCATMECH comparison (workflow/rules/scatmech.smk)
+    properties:
+      cases:
+        type: object
+        minProperties: 1
+        description: case name -> [scene (configs/scenes/<scene>.yaml), incidence angle in degrees]
+        additionalProperties:
+          type: array
+          minItems: 2
+          maxItems: 2
+          prefixItems:
+            - type: string
+            - type: number
+              minimum: 0
+              exclusiveMaximum: 90
+      photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons per run
+      meshes:
+        type: integer
+        minimum: 2
+        maximum: 10000
+        description: surface realisations per case (mesh.seed = 1..meshes), >= 2 for the standard errors
+      sensor:
+        type: integer
+        minimum: 8
+        maximum: 4096
+        description: sensor pixels per edge of the runs (figures)
+      rebin:
+        type: integer
+        minimum: 1
+        maximum: 4096
+        description: sensor pixels per analysis cell per edge (divides sensor)
+      n_sub:
+        type: integer
+        minimum: 1
+        maximum: 16
+        description: sub-samples per pixel edge of the analytic images
+      n_azimuth:
+        type: integer
+        minimum: 1
+        maximum: 4096
+        description: azimuths of the analytic shadowing average
+      lobe_fraction:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        description: the lobe of the metrics - SCATMECH m00 above this fraction of its maximum
+  ellipsometry:
+    type: object
+    additionalProperties: false
+    required: [thetas, wavelength_nm, acceptance_deg, exit_half_range_deg, exit_step_deg, sandpaper_config, gold_scene, photons, meshes, batches]
+    description: the virtual ellipsometer (workflow/rules/ellipsometry.smk)
+    properties:
+      thetas:
+        type: array
+        minItems: 1
+        items: {type: number, minimum: 0, exclusiveMaximum: 90}
+        description: incidence angles, degrees
+      wavelength_nm:
+        type: number
+        minimum: 100
+        maximum: 20000
+        description: the ellipsometer's wavelength, nm
+      acceptance_deg:
+        type: array
+        minItems: 1
+        items: {type: number, exclusiveMinimum: 0, maximum: 45}
+        description: detector half-angles, degrees; the first is plotted, the others show sensitivity
+      exit_half_range_deg:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 90
+        description: detector positions span the specular direction +- this, degrees
+      exit_step_deg:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 45
+        description: step between detector positions, degrees
+      sandpaper_config:
+        type: string
+        description: the procedural sandpaper's parameters (YAML)
+      gold_scene:
+        type: string
+        description: the Beckmann gold scene compared with the sandpaper
+      measured:
+        type: ["string", "null"]
+        default: null
+        description: a measured-data CSV to overlay (reference_data/ellipsometer_format.md); null = $SIMCORE_ELLIPSOMETER_DATA or none
+      photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons per (surface, incidence angle)
+      meshes:
+        type: integer
+        minimum: 2
+        maximum: 10000
+        description: sandpaper realisations (one batch each), >= 2 for the standard errors
+      batches:
+        type: integer
+        minimum: 2
+        maximum: 10000
+        description: batches on the gold scene's mesh, >= 2 for the standard errors
+  accuracy:
+    type: object
+    additionalProperties: false
+    required: [cases, reference_photons, photons, equal_time_photons, mesh_resolutions, mesh_photons, wavelength_photons, mode_photons, sensor, grid, pilot, pilot_photons, skip_photons, skip_repeats, theta_deg, tolerance, runtime_min]
+    description: what accuracy costs in time (workflow/rules/accuracy.smk)
+    properties:
+      cases:
+        type: object
+        minProperties: 1
+        additionalProperties: {type: number, minimum: 0, exclusiveMaximum: 90}
+        description: scene -> incidence angle (degrees) of the accuracy-time study
+      reference_photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons of the reference run each error is measured against
+      photons:
+        type: array
+        minItems: 1
+        items: {type: integer, minimum: 1}
+        description: photon counts of the error-vs-time curve
+      equal_time_photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons of the paired-vs-independent comparison
+      mesh_resolutions:
+        type: array
+        minItems: 1
+        items: {type: integer, minimum: 8, maximum: 8192}
+        description: mesh resolutions of the mesh-convergence curve
+      mesh_photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons per mesh resolution
+      wavelength_photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons per spectral-sample count
+      mode_photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons of the polarisation / Mueller cost runs
+      sensor:
+        type: integer
+        minimum: 8
+        maximum: 4096
+        description: sensor pixels per edge of the study's runs (a multiple of grid)
+      grid:
+        type: integer
+        minimum: 4
+        maximum: 4096
+        description: analysis grid of the study's errors
+      pilot:
+        type: boolean
+        description: run the brute-force pilot in the planner decisions
+      pilot_photons:
+        type: integer
+        minimum: 0
+        maximum: 1000000000000
+        description: photons of a planner pilot
+      skip_photons:
+        type: integer
+        minimum: 1
+        maximum: 1000000000000
+        description: photons of each exact-skip cost run
+      skip_repeats:
+        type: integer
+        minimum: 1
+        maximum: 100
+        description: alternating pairs of each exact-skip cost measurement (median)
+      theta_deg:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 90
+        description: incidence angle of the planner decisions and the exact-skip costs, degrees
+      tolerance:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        description: the planner's approximate-skip tolerance in the decisions table
+      runtime_min:
+        type: integer
+        minimum: 1
+        maximum: 100000
+        description: runtime request of one study job (SLURM), minutes
   realisation:
     type: object
     additionalProperties: false

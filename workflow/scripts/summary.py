@@ -14,7 +14,7 @@ Definitions (docs/statistics.md):
 * verdict on the paper: ``agrees`` when the paper's value lies in our interval, ``lower`` /
   ``higher`` when our whole interval lies below / above it.
 
-Trends (SPEC §6), each judged on intervals: "a > b" is ``yes`` when a's interval lies above b's,
+Trends (paper §5.4), each judged on intervals: "a > b" is ``yes`` when a's interval lies above b's,
 ``no`` when below, ``inconclusive`` when they overlap.
 
 * T1 layered >> single layer: the lower end of the median layered maximum >= 2 x the upper end of
@@ -333,7 +333,7 @@ def markdown(angle_df, verdict_df, trend_df, counts, profile, headline, threshol
             other = " | ".join(f"{ivs(r[f'adm_{g}'], r[f'adm_{g}_low'], r[f'adm_{g}_high'])}{' †' if r[f'adm_{g}_argmax_edge'] else ''}"
                                for g in grids)
             L.append(f"| {r.scene} | {r.theta_deg:g} | {ivs(r.max_adm, r.adm_low, r.adm_high)} | {other} |")
-    L += ["", "## Trends (SPEC §6), judged on intervals", "", "| trend | claim | criterion | value | holds | detail |",
+    L += ["", "## Trends (paper §5.4), judged on intervals", "", "| trend | claim | criterion | value | holds | detail |",
           "|---|---|---|---|---|---|"]
     for _, r in trend_df.iterrows():
         v = "" if pd.isna(r.value) else f"{r.value:.3g}"
