@@ -1,18 +1,19 @@
-# Snakemake profile for a SLURM cluster (snakemake-executor-plugin-slurm):
+# Snakemake profile for a SLURM cluster (snakemake-executor-plugin-slurm, in the `workflow` extra):
 #
-#   pip install snakemake-executor-plugin-slurm
 #   snakemake --profile configs/slurm --config profile=paper
 #
-# Every simulate job is one core (`simcore run --workers 1`, threads: 1) and declares mem_mb and
-# runtime (minutes) computed from the mesh size and the photons of its chunk
-# (workflow/rules/common.smk: sim_mem_mb, sim_runtime_min; tune them with the `resources` section
-# of the campaign profile).  Set your partition/account below or on the command line
-# (--default-resources slurm_partition=... slurm_account=...).
+# Before the first run set your partition (and account) under default-resources below; see
+# "Running on a cluster" in workflow/README.md. Edit them here: --default-resources on the command
+# line replaces this whole default-resources mapping. Every job is one core (threads: 1,
+# cpus_per_task: 1); simulate jobs declare mem_mb and runtime (minutes) computed from the mesh size
+# and the photons of their chunk (workflow/rules/common.smk: sim_mem_mb, sim_runtime_min; tune them
+# with the `resources` section of the campaign profile). Tested end to end on a local single-node
+# SLURM by scripts/slurm_smoke.sh, with slurm_partition replaced by that cluster's `local`.
 executor: slurm
 jobs: 400                  # simultaneously submitted jobs
 cores: 1                   # cores of the submitting (login) node for local rules
 latency-wait: 120          # shared file systems are slow to show new files
-retries: 2                 # resources scale with `attempt` (mem_mb, runtime)
+retries: 2                 # simulate's mem_mb and runtime grow with the attempt
 rerun-incomplete: true
 keep-going: true
 printshellcmds: true
