@@ -25,6 +25,23 @@ default-resources:
   mem_mb: 2000
   runtime: 30
   cpus_per_task: 1
+# Many short jobs cost more in queueing than in work: the simulations and the per-entry analysis
+# are grouped, N independent jobs of a kind to one SLURM job run one after the other on one core
+# (the group's runtime request is the sum of its members'). Tables and figures run on the
+# submitting node (`localrule: True` in the rule files).
+groups:
+  - simulate_campaign=sim
+  - simulate=sim
+  - scatmech_simulate=sim
+  - ellipsometry_simulate=sim
+  - skip_cost=sim
+  - estimate=analysis
+  - merge=analysis
+  - difference=analysis
+  - scatmech_compare=analysis
+group-components:
+  - sim=8
+  - analysis=8
 set-resources:
   merge:
     mem_mb: 4000

@@ -43,6 +43,7 @@ rule accuracy_study:
 
 rule accuracy_report:
     """Curves and the per-scene table of the accuracy-time study."""
+    localrule: True
     input:
         studies=expand(f"{OUT}/accuracy/{{s}}/study.json", s=ACCURACY_CASES),
     output:
@@ -109,6 +110,7 @@ rule skip_cost:
 
 rule skip_savings:
     """The time the exact skips save across the campaign (measured speed-ups x campaign times)."""
+    localrule: True
     input:
         costs=expand(f"{OUT}/accuracy/skips/{{scene}}.json", scene=CAMPAIGN),
         merged=[path for sim in CAMPAIGN for path in campaign_merged(sim)],
@@ -164,6 +166,7 @@ rule realisation:
 
 rule realisation_table:
     """The realisation study of every scene it names, as one table."""
+    localrule: True
     input:
         expand(f"{OUT}/accuracy/realisation/{{scene}}.json", scene=REALISATION_SIMS),
     output:

@@ -28,6 +28,7 @@ rule estimate:
 
 checkpoint allocate:
     """Round {round}: every entry's status, and the chunks each gets in the next round."""
+    localrule: True
     input:
         lambda wc: round_estimates(int(wc.round)),
     output:
@@ -54,6 +55,7 @@ checkpoint allocate:
 
 rule stability:
     """Doubling the photons: each entry's headline interval from half its final chunks beside the final one."""
+    localrule: True
     input:
         final=lambda wc: [estimate_path(s, t, final_chunks(s, t)) for s, t in campaign_pairs()],
         half=lambda wc: [estimate_path(s, t, max(1, final_chunks(s, t) // 2)) for s, t in campaign_pairs()],

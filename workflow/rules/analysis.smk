@@ -36,6 +36,7 @@ rule difference:
 
 rule figures:
     """ADM/MDM maps over the angles (paper Figs. 10 and 12) and the lobe images of one simulation."""
+    localrule: True
     input:
         stats=lambda wc: difference_stats(wc.scene),
         maps=lambda wc: difference_maps(wc.scene),
@@ -71,6 +72,7 @@ rule figures:
 
 rule render:
     """Spectral -> sRGB renders, polarised beside non-polarised (paper Fig. 11)."""
+    localrule: True
     input:
         exrs=lambda wc: [f"{merged_dir('campaign', wc.scene, t)}/sensor.exr" for t in CAMPAIGN[wc.scene]],
         summaries=lambda wc: campaign_merged(wc.scene),

@@ -95,6 +95,7 @@ rule ellipsometry_simulate:
 
 rule ellipsometry_figure:
     """AOP and DOLP vs exit angle for the six inputs (one surface, one incidence angle; Figs. 7-9)."""
+    localrule: True
     input:
         table=f"{OUT}/ellipsometry/{{esurface}}/theta{{theta}}/table.csv",
         summary=f"{OUT}/ellipsometry/{{esurface}}/theta{{theta}}/summary.json",
@@ -126,6 +127,7 @@ rule ellipsometry_figure:
 
 rule ellipsometry_summary:
     """Sandpaper vs Beckmann gold overview, the closing note (numbers, leak counters, measured data)."""
+    localrule: True
     input:
         tables=[f"{ell_dir(s, t)}/table.csv" for s in ELL_SURFACES for t in ELL_THETAS],
         summaries=[f"{ell_dir(s, t)}/summary.json" for s in ELL_SURFACES for t in ELL_THETAS],

@@ -4,6 +4,7 @@
 
 rule heitz_table:
     """Our non-polarised energy split vs Heitz's and the paper's tables (+ convergence)."""
+    localrule: True
     input:
         reference="reference_data/heitz_energy_tables.csv",
         # the energy split lives in the chunk summaries: they are merged in-process

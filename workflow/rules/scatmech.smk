@@ -106,6 +106,7 @@ rule scatmech_compare:
 
 rule scatmech_maps:
     """Hemisphere maps of s0..s3: simulator (single, all orders), SCATMECH, differences (one case)."""
+    localrule: True
     input:
         json=f"{OUT}/scatmech/{{scmcase}}/comparison.json",
         images=f"{OUT}/scatmech/{{scmcase}}/images.npz",
@@ -131,6 +132,7 @@ rule scatmech_maps:
 
 rule scatmech_table:
     """The comparison table of every case (+ Markdown note), the shadowing table and its figure."""
+    localrule: True
     input:
         jsons=[f"{OUT}/scatmech/{case}/comparison.json" for case in SCATMECH_CASES],
     output:

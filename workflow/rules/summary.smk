@@ -4,6 +4,7 @@
 
 rule summary:
     """Every entry's answer with its interval, the verdict on the paper, threshold curves, cost, trends."""
+    localrule: True
     input:
         stats=[s for sim in CAMPAIGN for s in difference_stats(sim)],
         rounds=round_files(),
