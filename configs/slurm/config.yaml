@@ -28,14 +28,14 @@ default-resources:
 # Many short jobs cost more in queueing than in work: the simulations and the per-entry analysis
 # are grouped, N independent jobs of a kind to one SLURM job run one after the other on one core
 # (the group's runtime request is the sum of its members'). Tables and figures run on the
-# submitting node (`localrule: True` in the rule files).
+# submitting node (`localrule: True` in the rule files), and so do the interval estimates between
+# allocation rounds (they feed the checkpoint `allocate`, which also runs there).
 groups:
   - simulate_campaign=sim
   - simulate=sim
   - scatmech_simulate=sim
   - ellipsometry_simulate=sim
   - skip_cost=sim
-  - estimate=analysis
   - merge=analysis
   - difference=analysis
   - scatmech_compare=analysis

@@ -5,6 +5,7 @@
 
 rule estimate:
     """The headline interval of one entry from its first {n} chunks (simcore/analysis/answer.py)."""
+    localrule: True
     input:
         batches=lambda wc: [f"{d}/batches.npz" for d in campaign_chunk_dirs(wc.scene, wc.theta, wc.n)],
         summaries=lambda wc: [f"{d}/summary.json" for d in campaign_chunk_dirs(wc.scene, wc.theta, wc.n)],
