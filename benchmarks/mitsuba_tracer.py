@@ -1,7 +1,7 @@
 """The same brute-force job in Mitsuba 3: a photon tracer written with Mitsuba's Python API.
 
 "What a user would pick instead" of simcore: the simcore scene's own heightfield meshes
-(:func:`simcore.run.heightfield_specs` and :class:`simcore.surfaces.stack.LayerStack`, same
+(:func:`simcore.engine.heightfield_specs` and :class:`simcore.surfaces.stack.LayerStack`, same
 vertices and faces) handed to Mitsuba, Mitsuba's smooth BSDFs on every facet (``dielectric``
 with ``ext_ior`` / ``int_ior`` of the media above / below each interface, ``conductor`` for a
 metal or mirror bottom), and one vectorised loop over all photons of a batch
@@ -82,7 +82,8 @@ else:
     _IMPORT_ERROR = None
 
 from simcore.analysis.difference import HEADLINE, analyse_images, rebin, significant_mask
-from simcore.run import RunOptions, heightfield_specs, run_scene
+from simcore.engine import RunOptions, heightfield_specs
+from simcore.run import run_scene
 from simcore.scene import Scene, load_scene
 from simcore.sensor import pixel_directions
 from simcore.surfaces.stack import LayerStack

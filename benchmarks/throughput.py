@@ -33,7 +33,6 @@ from simcore.run import RunOptions, run_scene
 from simcore.scene import load_scene
 from simcore.surfaces.heightfield import HeightfieldSpec, beckmann_heightfield, beckmann_heightfield_direct, grid_coordinates
 from simcore.surfaces.stack import LayerStack
-from simcore.run import heightfield_specs
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 #: issue 13's targets: photons/s against the baseline, share of trace time in ray casts, 2 / 1 workers
@@ -66,7 +65,7 @@ class _RecordingScene:
 def replayed_cast_rate(scene, theta, photons, stack: LayerStack, repeat) -> float:
     """Casts/s of bare embreex re-casting exactly the rays of a paired tracer run (same batches)."""
     from simcore.plan import make_plan
-    from simcore.run import trace_photons, trace_setup
+    from simcore.engine import trace_photons, trace_setup
 
     from simcore import tracer
 
@@ -117,6 +116,10 @@ def replayed_cast_rate(scene, theta, photons, stack: LayerStack, repeat) -> floa
 
 
 def bench_scene(name, theta, resolution, photons, repeat, scaling_photons):
+    # the engine's names are imported here, not at module level: --measure imports this file
+    # against older revisions too (measure uses only RunOptions and run_scene)
+    from simcore.engine import heightfield_specs
+
     scene = load_scene(os.path.join(SCENES, f"{name}.yaml"))
     scene = replace(scene, mesh=replace(scene.mesh, resolution=(resolution,) * len(scene.layers)))
     stack = LayerStack(heightfield_specs(scene))

@@ -24,6 +24,7 @@ batches gives the standard errors of AOP and DOLP (jackknife).
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass, replace
@@ -31,7 +32,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .analysis.ellipsometer import Instrument, Measurement, bin_photons, measurement_from_sums
-from .run import CHUNK_PHOTONS, check_counters, heightfield_specs, trace_photons, trace_setup
+from .engine import CHUNK_PHOTONS, RunOptions, check_counters, heightfield_specs, trace_photons, trace_setup
+from .materials import metal_index
+from .plan import make_plan
+from .surfaces.sandpaper import sandpaper_mesh, surface_stats
+from .surfaces.stack import LayerStack
 from .tracer import COUNTERS, TraceSetup
 
 DETECTOR_KEY = "ellipsometer"
@@ -140,8 +145,6 @@ def _combine(instrument, raws, extra=None):
 def gold_setup(theta_deg: float, wavelength_nm: float = 670.0, metal: str = "gold", max_interactions: int = 256,
                sensor_resolution: int = 32, random_azimuth: bool = True, nonpol: bool = True) -> TraceSetup:
     """A Mueller :class:`TraceSetup` for one opaque metal interface (air above)."""
-    from .materials import metal_index
-
     n = metal_index(metal, float(wavelength_nm))
     return TraceSetup(theta_deg=float(theta_deg), n_channels=1, media_index=np.array([[1.0 + 0j], [n]]),
                       opaque=np.array([True]), pol_columns=4, nonpol=nonpol, random_azimuth=random_azimuth,
@@ -149,8 +152,6 @@ def gold_setup(theta_deg: float, wavelength_nm: float = 670.0, metal: str = "gol
 
 
 def mesh_stack(mesh, size: float, periodic: bool):
-    from .surfaces.stack import LayerStack
-
     return LayerStack.from_meshes([mesh], float(size), periodic=bool(periodic))
 
 
@@ -162,17 +163,13 @@ def run_sandpaper(spec, instrument: Instrument, photons: int, seed: int, *, mesh
     is traced in ``batches_per_mesh`` batches, and the standard errors come from the scatter
     over all batches, so they include the surface-to-surface variation of a finite patch.
     """
-    from dataclasses import replace as _replace
-
-    from .surfaces.sandpaper import sandpaper_mesh, surface_stats
-
     meshes = max(1, int(meshes))
     share = [photons // meshes + (1 if i < photons % meshes else 0) for i in range(meshes)]
     setup = gold_setup(instrument.theta_in_deg, instrument.wavelength_nm, metal, max_interactions)
     raws, per_mesh = [], []
     mesh_s = 0.0
     for i in range(meshes):
-        spec_i = _replace(spec, seed=int(spec.seed) + i)
+        spec_i = replace(spec, seed=int(spec.seed) + i)
         t0 = time.perf_counter()
         mesh = sandpaper_mesh(spec_i)
         mesh_s += time.perf_counter() - t0
@@ -196,10 +193,6 @@ def run_scene_ellipsometer(scene, instrument: Instrument, photons: int, seed: in
 
     The scene must list the instrument's wavelength; only that channel is traced.
     """
-    from .plan import make_plan
-    from .run import RunOptions
-    from .surfaces.stack import LayerStack
-
     if instrument.wavelength_nm not in scene.wavelengths_nm:
         raise ValueError(f"scene {scene.name}: wavelengths_nm {list(scene.wavelengths_nm)} lack the instrument's {instrument.wavelength_nm:g} nm")
     scene = scene.with_overrides(wavelengths_nm=(float(instrument.wavelength_nm),))
@@ -227,15 +220,11 @@ def default_workers() -> int:
 
 def save_measurement(meas: Measurement, path):
     """Detector sums as ``.npz`` (flux, batch_flux, counts, n_hit, instrument JSON)."""
-    import json
-
     np.savez_compressed(path, flux=meas.flux, batch_flux=meas.batch_flux, counts=meas.counts, n_hit=meas.n_hit,
                         instrument=json.dumps(meas.instrument.to_dict()))
 
 
 def load_measurement(path) -> Measurement:
-    import json
-
     z = np.load(path, allow_pickle=False)
     d = json.loads(str(z["instrument"]))
     ins = Instrument(theta_in_deg=d["theta_in_deg"], exit_deg=tuple(d["exit_deg"]), acceptance_deg=tuple(d["acceptance_deg"]),

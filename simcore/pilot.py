@@ -17,7 +17,8 @@ from dataclasses import replace
 import numpy as np
 
 from .analysis.difference import HEADLINE, analyse_images, rebin
-from .plan import Plan, Skip
+from .engine import RunOptions, simulate
+from .plan import Plan, Skip, make_plan
 
 PILOT_FRACTION = 0.1
 PILOT_MIN, PILOT_MAX = 100_000, 1_000_000
@@ -31,17 +32,15 @@ def pilot_photons(photons: int) -> int:
 
 def pilot_difference(scene, opts, photons: int):
     """Run the paired pilot; return the headline statistics of :func:`analyse_images`."""
-    from .run import RunOptions, run_scene  # run imports this module lazily
-
     seeds = np.random.SeedSequence([int(opts.seed), 0x9170]).generate_state(2)
     images, n_hit = [], []
     for seed in seeds:
         o = RunOptions(theta_deg=opts.theta_deg, photons=photons // 2, seed=int(seed), workers=opts.workers,
                        polarisation="both", max_interactions=opts.max_interactions, chunk_photons=opts.chunk_photons)
-        s = run_scene(scene, o)
-        up = s["_images"]["up"]
+        run = simulate(scene, make_plan(scene, o.polarisation, o.mueller, o.lower_sensor), o)
+        up = run.images["up"]
         images.append((up["pol"].sum(axis=0)[..., 0, 0], up["nonpol"].sum(axis=0)))
-        n_hit.append(s["counters"]["hit"])
+        n_hit.append(run.summary["counters"]["hit"])
     res = scene.sensor.resolution
     grid = PILOT_GRID if res % PILOT_GRID == 0 else res
     n = np.asarray(n_hit, float)

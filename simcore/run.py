@@ -1,253 +1,27 @@
-"""One simulation run: scene + incidence angle -> ``sensor.exr`` and ``summary.json``.
+"""``simcore run``: the pilot, the engine (:func:`simcore.engine.simulate`) and the run's files
+(``sensor.exr``, ``summary.json``, ``batches.npz``).
 
-Photons are traced in fixed chunks of ``CHUNK_PHOTONS``; chunk ``c`` draws from
-``SeedSequence(seed, spawn_key=(c,))`` and is summed into slot ``c mod SUM_SLOTS``; slots are
-added in order at the end.  Results therefore do not depend on the number of workers
-(up to ``SUM_SLOTS``), only on the seed and the photon count.
+``RunOptions`` and ``package_versions`` are the engine's (:mod:`simcore.engine`), importable
+from here for the workflow scripts that record runs.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
-import platform
-import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import io
+from .engine import RunOptions, package_versions, simulate
 from .errors import InputError
+from .pilot import apply_pilot
 from .plan import Plan, make_plan
 from .scene import Scene
-from .sensor import brdf_images, exr_channels, write_exr
-from .surfaces.heightfield import HeightfieldSpec
-from .surfaces.stack import LayerStack
-from .tracer import TERMINAL, ChunkSums, SparseRows, TraceSetup, trace_chunk, warm_up
+from .sensor import exr_channels, write_exr
 
-CHUNK_PHOTONS = 1 << 16
-SUM_SLOTS = 8
-MAX_PHOTONS = 10**10
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    theta_deg: float
-    photons: int = 10**6
-    seed: int = 1
-    mueller: bool = False
-    lower_sensor: bool | None = None
-    polarisation: str | None = None
-    workers: int | None = None
-    tolerance: float | None = None
-    chunk_photons: int = CHUNK_PHOTONS
-    progress: bool = False
-    max_interactions: int = 256
-    batch_images: bool = False  # also write batches.npz: the S0 images of the SUM_SLOTS independent batches
-
-    def validate(self):
-        if isinstance(self.theta_deg, bool) or not isinstance(self.theta_deg, (int, float)) or not np.isfinite(self.theta_deg) or not 0.0 <= self.theta_deg < 90.0:
-            raise InputError("--theta", f"{self.theta_deg!r} degrees", "[0, 90)")
-        if not isinstance(self.photons, (int, np.integer)) or not 1 <= self.photons <= MAX_PHOTONS:
-            raise InputError("--photons", f"{self.photons!r}", f"1..{MAX_PHOTONS:g}")
-        if not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**63:
-            raise InputError("--seed", f"{self.seed!r}", "0..2^63-1")
-        if self.polarisation not in (None, "polarised", "unpolarised", "both"):
-            raise InputError("--polarisation", f"{self.polarisation!r}", "polarised, unpolarised, both")
-        if self.workers is not None and not 1 <= self.workers <= 256:
-            raise InputError("--workers", f"{self.workers!r}", "1..256")
-        if self.tolerance is not None and not (np.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0):
-            raise InputError("--tolerance", f"{self.tolerance!r}", "(0, 1)")
-        if not isinstance(self.chunk_photons, (int, np.integer)) or not 1 <= self.chunk_photons <= MAX_PHOTONS:
-            raise InputError("--chunk-photons", f"{self.chunk_photons!r}", f"1..{MAX_PHOTONS:g}")
-        if not 1 <= self.max_interactions <= 100000:
-            raise InputError("max_interactions", f"{self.max_interactions!r}", "1..100000")
-
-
-def heightfield_specs(scene: Scene) -> list[HeightfieldSpec]:
-    size = scene.patch_size()
-    specs = []
-    for i, (layer, res) in enumerate(zip(scene.layers, scene.mesh_resolutions())):
-        specs.append(
-            HeightfieldSpec(
-                alpha_x=layer.alpha_x, alpha_y=layer.alpha_y, size=size, resolution=int(res),
-                waves=scene.mesh.waves, seed=scene.mesh.seed * 1000 + i,
-            )
-        )
-    return specs
-
-
-def trace_setup(scene: Scene, plan: Plan, opts: RunOptions) -> TraceSetup:
-    wl = plan.wavelengths_nm if plan.traced_channels > 1 else plan.wavelengths_nm[:1]
-    media = [np.ones(len(wl), complex)] + [layer.material.index(wl) for layer in scene.layers]
-    return TraceSetup(
-        theta_deg=float(opts.theta_deg),
-        n_channels=len(wl),
-        media_index=np.array(media),
-        opaque=np.array([not l.material.transmissive for l in scene.layers]),
-        pol_columns=plan.pol_columns,
-        nonpol=plan.nonpolarised,
-        random_azimuth=plan.random_azimuth,
-        lower_sensor=plan.lower_sensor,
-        sensor_resolution=scene.sensor.resolution,
-        max_interactions=opts.max_interactions,
-    )
-
-
-def chunk_sizes(photons: int, chunk: int) -> list[int]:
-    n_full, rest = divmod(int(photons), int(chunk))
-    return [chunk] * n_full + ([rest] if rest else [])
-
-
-# ------------------------------------------------------------------ worker processes
-_WORKER = {}
-
-
-def _worker_init(stack, setup, progress_counter):
-    _WORKER["stack"] = stack  # inherited (fork) with its Embree scene; rebuilt lazily after a pickle
-    _WORKER["setup"] = setup
-    _WORKER["counter"] = progress_counter
-
-
-def _trace_slot(args, total: ChunkSums | None = None):
-    """Trace one sum slot's chunks into ``total`` (by default the process's own accumulator,
-    zeroed first: it is returned pickled, and its arrays stay allocated for the next slot)."""
-    slot, chunks, seed = args
-    stack, setup, counter = _WORKER["stack"], _WORKER["setup"], _WORKER.get("counter")
-    if total is None:
-        total = _WORKER.setdefault("sums", ChunkSums())
-        total.reset()
-    for c, n in chunks:
-        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(c,))))
-        trace_chunk(setup, stack, n, rng, into=total)
-        if counter is not None:
-            with counter.get_lock():
-                counter.value += n
-    return slot, total
-
-
-def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: int, chunk: int, progress: bool, stack=None,
-                  keep_batches: bool = False):
-    """Trace ``photons`` photons and return their :class:`ChunkSums`.
-
-    With ``keep_batches`` the returned sums carry ``batches``: :func:`batch_s0` of every non-empty
-    slot, in slot order.
-
-    The stack (built from the heightfield ``specs`` unless given) gets its Embree scene and
-    the compiled kernels are loaded once here (:func:`~simcore.tracer.warm_up`, timed as
-    ``setup_s``); forked workers inherit both (copy-on-write) instead of rebuilding them.
-    """
-    sizes = chunk_sizes(photons, chunk)
-    slots = {s: [] for s in range(SUM_SLOTS)}
-    for c, n in enumerate(sizes):
-        slots[c % SUM_SLOTS].append((c, n))
-    tasks = [(s, ch, seed) for s, ch in slots.items() if ch]
-    workers = max(1, min(workers, len(tasks)))
-    stack = stack if stack is not None else LayerStack(specs)
-    t_setup = time.perf_counter()
-    warm_up(setup, stack)
-    setup_s = time.perf_counter() - t_setup
-    bar = _progress_bar(photons, progress)
-    results = {}
-    batches = {}
-    sums = ChunkSums()
-    if workers == 1:
-        # one accumulator serves every slot in turn; slots are added in order, as below
-        _WORKER.update(stack=stack, setup=setup, counter=None)
-        slot_sums = ChunkSums()
-        for task in tasks:
-            slot_sums.reset()
-            _trace_slot(task, slot_sums)
-            sums.add(slot_sums)
-            if keep_batches:
-                batches[task[0]] = batch_s0(slot_sums)
-            if bar is not None:
-                bar.update(sum(n for _, n in task[1]))
-    else:
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-        counter = ctx.Value("q", 0)
-        with ctx.Pool(workers, initializer=_worker_init, initargs=(stack, setup, counter)) as pool:
-            pending = pool.map_async(_trace_slot, tasks)
-            done = 0
-            while not pending.ready():
-                pending.wait(0.2)
-                if bar is not None:
-                    now = counter.value
-                    bar.update(now - done)
-                    done = now
-            for slot, total in pending.get():
-                results[slot] = total
-            if bar is not None:
-                bar.update(photons - done)
-    if bar is not None:
-        bar.close()
-    _WORKER.clear()  # do not keep the stack (and its Embree scene) alive after the run
-    for s in sorted(results):
-        sums.add(results[s])
-        if keep_batches:
-            batches[s] = batch_s0(results[s])
-    sums.setup_s = setup_s
-    sums.batches = [batches[s] for s in sorted(batches)]
-    return sums
-
-
-def batch_s0(slot_sums: ChunkSums):
-    """One slot's upper-sensor S0 sums, both bounce orders: ``(n_hit, pol (R, R, K) | None,
-    nonpol (R, R, K) | None)`` (un-normalised weight sums; K = traced channels).
-
-    A slot (the chunks ``c`` with ``c mod SUM_SLOTS == slot``) draws its own random streams, so the
-    slots of a run are independent batches: the input of the per-cell standard errors of
-    :mod:`simcore.analysis.intervals` (docs/statistics.md)."""
-
-    def dense(val):
-        return val.to_dense() if isinstance(val, SparseRows) else val
-
-    pol = slot_sums.pol.get("up")
-    nonpol = slot_sums.nonpol.get("up")
-    pol_s0 = None if pol is None else dense(pol)[..., 0, 0].sum(axis=0)
-    nonpol_s0 = None if nonpol is None else dense(nonpol).sum(axis=0)
-    return int(slot_sums.counters["hit"]), pol_s0, nonpol_s0
-
-
-def _progress_bar(total, enabled):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="photon", unit_scale=True, desc="tracing", file=sys.stderr)
-
-
-def energy_split(sums: ChunkSums, n_hit: int, k_out: int) -> dict:
-    """``{"pol"|"nonpol": {R_single, R_multi, T_single, T_multi: [per wavelength]}}``."""
-    out = {}
-    for mode in ("pol", "nonpol"):
-        if ("up", mode) not in sums.energy:
-            continue
-        up, down = sums.energy[("up", mode)], sums.energy[("down", mode)]
-        vals = {"R_single": up[0], "R_multi": up[1], "T_single": down[0], "T_multi": down[1]}
-        out[mode] = {key: np.broadcast_to(v / max(n_hit, 1), (k_out,)).tolist() for key, v in vals.items()}
-    return out
-
-
-def check_counters(counters: dict):
-    """Every launched photon ends in exactly one terminal counter."""
-    ended = sum(counters[k] for k in TERMINAL)
-    if ended != counters["launched"]:
-        raise RuntimeError(f"photon accounting broken: {ended} ended of {counters['launched']} launched ({counters})")
-
-
-def package_versions() -> dict:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version()}
-    for name in ("numpy", "embreex", "trimesh", "openexr", "refractiveindex"):
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = None
-    return out
+__all__ = ["RunOptions", "package_versions", "prepare_output_dir", "run_scene", "write_batches", "write_json"]
 
 
 def prepare_output_dir(out_dir) -> Path:
@@ -263,69 +37,28 @@ def prepare_output_dir(out_dir) -> Path:
 
 
 def run_scene(scene: Scene, opts: RunOptions, out_dir=None, plan: Plan | None = None) -> dict:
-    """Run one simulation; write outputs to ``out_dir`` (if given); return the summary."""
+    """Run one simulation (the pilot when ``opts.tolerance`` is set, then :func:`~simcore.engine.simulate`);
+    write ``sensor.exr``, ``summary.json`` and, with ``opts.batch_images``, ``batches.npz`` to
+    ``out_dir`` (if given); return the summary, with the images of :class:`~simcore.engine.RunResult`
+    under ``"_images"`` (not written to ``summary.json``)."""
     opts.validate()
     t_total = time.perf_counter()
     out = prepare_output_dir(out_dir) if out_dir is not None else None
     plan = plan or make_plan(scene, opts.polarisation, opts.mueller, opts.lower_sensor)
     if opts.tolerance is not None:
-        from .pilot import apply_pilot
-
         plan = apply_pilot(scene, plan, opts)
-    specs = heightfield_specs(scene)
-    stack = LayerStack(specs)
-    setup = trace_setup(scene, plan, opts)
-    workers = opts.workers or os.cpu_count() or 1
-    t_trace = time.perf_counter()
-    sums = trace_photons(specs, setup, opts.photons, opts.seed, workers, opts.chunk_photons, opts.progress, stack,
-                         keep_batches=opts.batch_images)
-    trace_s = time.perf_counter() - t_trace
-    check_counters(sums.counters)
-    n_hit = sums.counters["hit"]
-    images = brdf_images(sums, n_hit, scene.sensor.resolution, plan.wavelengths_nm, plan.traced_channels)
-    summary = {
-        "scene": scene.name,
-        "layers": [l.describe() for l in scene.layers],
-        "datasets": [l.material.dataset() for l in scene.layers if l.material.dataset()],
-        "theta_deg": float(opts.theta_deg),
-        "photons": int(opts.photons),
-        "seed": int(opts.seed),
-        "wavelengths_nm": list(plan.wavelengths_nm),
-        "plan": plan.to_dict(),
-        "counters": dict(sums.counters),
-        "energy": energy_split(sums, n_hit, len(plan.wavelengths_nm)),
-        "mesh": {
-            "size": specs[0].size,
-            "resolutions": [s.resolution for s in specs],
-            "waves": specs[0].waves,
-            "seeds": [s.seed for s in specs],
-            "z_offsets": [itf.z_offset for itf in stack.interfaces],
-        },
-        "sensor": {"resolution": scene.sensor.resolution, "frame": "xy", "lower": plan.lower_sensor},
-        "diagnostics": {"side_mismatch": sums.side_mismatch, "edge_wraps": sums.wraps, "periodic_patch": stack.periodic, "max_interactions_seen": sums.max_interactions_seen,
-                        "max_interactions": opts.max_interactions},
-        "timing": {
-            "total_s": None,
-            "mesh_s": stack.mesh_s,
-            "trace_s": trace_s,
-            "setup_s": sums.setup_s,
-            "photon_trace_s": sums.trace_s,
-            "cast_s": sums.cast_s,
-            "casts": sums.casts,
-            "workers": workers,
-        },
-        "versions": package_versions(),
-    }
+    result = simulate(scene, plan, opts)
+    summary = result.summary
     if out is not None:
         # summary.json marks a finished run: remove an older one first, write it last
         (out / "summary.json").unlink(missing_ok=True)
-        write_exr(out / "sensor.exr", exr_channels(images, plan.wavelengths_nm))
+        write_exr(out / "sensor.exr", exr_channels(result.images, plan.wavelengths_nm))
         if opts.batch_images:
-            write_batches(out / "batches.npz", sums.batches, scene.sensor.resolution, len(plan.wavelengths_nm))
+            write_batches(out / "batches.npz", result.sums.batches, scene.sensor.resolution, len(plan.wavelengths_nm))
     summary["timing"]["total_s"] = time.perf_counter() - t_total
     if out is not None:
         write_json(out / "summary.json", summary)
-    summary["_images"] = images
+    summary["_images"] = result.images
     return summary
 
 

@@ -19,7 +19,7 @@ from simcore.analysis.ellipsometer import (
 from simcore.ellipsometry import DETECTOR_KEY, with_detector, gold_setup, mesh_stack, run_scene_ellipsometer, trace_batches
 from simcore.materials import metal_index
 from simcore.optics.mueller import fresnel_mueller_matrix, mueller_reflect
-from simcore.run import trace_photons
+from simcore.engine import trace_photons
 from simcore.scene import scene_from_dict
 
 GOLD_670 = metal_index("gold", 670.0)
@@ -139,7 +139,7 @@ def test_one_mueller_run_equals_separate_stokes_runs_per_input():
     from dataclasses import replace
 
     from simcore.plan import make_plan
-    from simcore.run import RunOptions, heightfield_specs, trace_setup
+    from simcore.engine import RunOptions, heightfield_specs, trace_setup
     from simcore.surfaces.stack import LayerStack
 
     opts = RunOptions(theta_deg=60.0, photons=6000, mueller=True)
@@ -160,7 +160,7 @@ def test_sensor_pixels_agree_with_direct_binning():
     scene = gold_scene(0.3, size=40.0, resolution=96)
     ins = Instrument(45.0, (35.0, 45.0, 55.0), acceptance_deg=(6.0,))
     from simcore.plan import make_plan
-    from simcore.run import RunOptions, heightfield_specs, trace_setup
+    from simcore.engine import RunOptions, heightfield_specs, trace_setup
     from simcore.sensor import brdf_images
     from simcore.surfaces.stack import LayerStack
 

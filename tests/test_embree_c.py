@@ -108,7 +108,7 @@ def test_threads_sharing_one_scene_trace_what_one_thread_traces():
     from concurrent.futures import ThreadPoolExecutor
 
     from simcore.plan import make_plan
-    from simcore.run import heightfield_specs, trace_setup
+    from simcore.engine import heightfield_specs, trace_setup
 
     scene = scene_from_dict({"name": "t", "layers": GOLD_UNDER_COAT, "wavelengths_nm": [460, 620],
                              "sensor": {"resolution": 32}, "mesh": {"resolution": [64, 64]}})

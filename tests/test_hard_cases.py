@@ -25,7 +25,8 @@ import pytest
 
 from simcore.optics.fresnel import fresnel_reflectance
 from simcore.plan import make_plan
-from simcore.run import RunOptions, check_counters, energy_split, heightfield_specs, run_scene, trace_photons, trace_setup
+from simcore.engine import RunOptions, check_counters, energy_split, heightfield_specs, trace_photons, trace_setup
+from simcore.run import run_scene
 from simcore.scene import scene_from_dict
 from simcore.sensor import brdf_images
 from simcore.surfaces.stack import LayerStack

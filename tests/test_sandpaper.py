@@ -110,7 +110,7 @@ def test_grain_size_honours_fepa_p1200():
 
 def test_no_photon_leaks_through_the_sandpaper():
     from simcore.ellipsometry import gold_setup, mesh_stack
-    from simcore.run import trace_photons
+    from simcore.engine import trace_photons
 
     mesh = sandpaper_mesh(SMALL)
     stack = mesh_stack(mesh, SMALL.size_um, SMALL.periodic)
