@@ -54,11 +54,19 @@ import json
 import math
 import warnings
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .. import io
-from ..sensor import pixel_directions
+from ..engine import heightfield_specs
+from ..optics.fresnel import fresnel_reflectance
+from ..reference import microfacet
+from ..reference.scatmech import facet_mueller_brdf, scatmech_versions
+from ..sensor import pixel_directions, stokes_from_channels
+from ..surfaces.stack import LayerStack
+from ..tracer import TraceSetup, sensor_pixel
+from .table import load_run
 
 __all__ = [
     "ScatmechCase",
@@ -160,8 +168,6 @@ def _angles(w):
 def reference_mueller_image(case: ScatmechCase, resolution: int, n_sub: int = 3, shadowed: bool = True,
                             shadow: str = "smith", frame: str = "xyxy"):
     """SCATMECH's Mueller BRDF ``(R, R, 4, 4)`` averaged over each sensor pixel (xyxy frame)."""
-    from ..reference.scatmech import facet_mueller_brdf
-
     w, inside = pixel_subsamples(resolution, n_sub)
     theta, phi = _angles(w)
     out = np.zeros(inside.shape + (4, 4))
@@ -174,8 +180,6 @@ def reference_mueller_image(case: ScatmechCase, resolution: int, n_sub: int = 3,
 def analytic_mueller_image(case: ScatmechCase, resolution: int, n_sub: int = 3, g2: str = "height_correlated"):
     """The Beckmann-Smith single-scattering Mueller BRDF of :mod:`simcore.reference.microfacet`,
     pixel-averaged like :func:`reference_mueller_image`."""
-    from ..reference import microfacet
-
     w, inside = pixel_subsamples(resolution, n_sub)
     w = np.where(inside[..., None], w, np.array([0.0, 0.0, 1.0]))
     d_in = microfacet.incident_directions(case.theta_i_deg)
@@ -378,11 +382,6 @@ def mesh_unshadowed_image(scene, case: ScatmechCase, resolution: int, n_azimuth:
     Dividing the tracer's image by this one isolates the heightfield's true shadowing-masking
     from its realised facet-normal distribution.  Returns ``(R, R)`` in sr^-1.
     """
-    from ..optics.fresnel import fresnel_reflectance
-    from ..run import heightfield_specs
-    from ..surfaces.stack import LayerStack
-    from ..tracer import TraceSetup, sensor_pixel
-
     if start_fraction is None:
         start_fraction = TraceSetup.__dataclass_fields__["start_fraction"].default
     specs = heightfield_specs(scene)
@@ -435,9 +434,6 @@ def stokes_images_from_summary(summary: dict, wl_index: int = 0) -> dict:
 
 def stokes_images_from_run(run_dir, wl_index: int = 0):
     """``(summary, {"single"|"multi"|"all": (R, R, 4)})`` from a run directory (EXR channels)."""
-    from ..sensor import stokes_from_channels
-    from .table import load_run
-
     summary, channels = load_run(run_dir)
     wl = summary["wavelengths_nm"]
     images = {o: stokes_from_channels(channels, wl, "pol", o)[:, :, wl_index, :].astype(float)
@@ -511,6 +507,64 @@ def compare_runs(case: ScatmechCase, runs, scenes=None, fraction: float = 0.05, 
     (``s3``) and the shadowing-by-exit-angle table.  The mean images are under ``"_images"``
     (not serialised by :func:`write_json`).
     """
+    runs = _group_runs(case, runs, scenes, int(rebin))
+    refs = _reference_images(case, runs.resolution, n_sub, runs.rebin, fraction)
+    result = {
+        "case": case.to_dict(),
+        "runs": [{"seed": s["seed"], "photons": s["photons"], "hit": s["counters"]["hit"],
+                  "R_single": s["energy"]["pol"]["R_single"][0], "R_multi": s["energy"]["pol"]["R_multi"][0],
+                  "mesh_seeds": (s.get("mesh") or {}).get("seeds")} for s in runs.summaries],
+        "n_meshes": len(runs.order),
+        "grid": {"sensor_resolution": runs.resolution, "rebin": runs.rebin, "resolution": runs.resolution // runs.rebin,
+                 "n_sub": n_sub, "lobe_fraction": fraction},
+        "scatmech": scatmech_versions(),
+    }
+    result.update(_lobe_comparison(runs, refs))
+    result["s3"] = _circular_polarisation(runs, refs.mask)
+    mesh_imgs = _mesh_unshadowed_images(case, runs, n_azimuth)
+    if mesh_imgs is not None:
+        result["mesh_vs_beckmann_unshadowed"] = {
+            "rel_l2_s0": [float(np.linalg.norm((mi - refs.unsh[..., 0])[refs.mask]) / np.linalg.norm(refs.unsh[..., 0][refs.mask]))
+                          for mi in mesh_imgs]}
+    result["shadowing"] = _shadowing(runs, refs, mesh_imgs, bands_deg)
+    result["shadowing_reference"] = "own mesh (facet normals)" if mesh_imgs else "Beckmann D (SCATMECH Facet_BRDF_Model)"
+    per_mesh = runs.per_mesh
+    result["_images"] = {
+        "single": np.mean(per_mesh["single"], axis=0), "multi": np.mean(per_mesh["multi"], axis=0),
+        "all": np.mean(per_mesh["all"], axis=0), "scatmech": refs.ref, "unshadowed": refs.unsh, "mask": refs.mask,
+        "analytic": refs.ana, "mesh_unshadowed": None if mesh_imgs is None else np.mean(mesh_imgs, axis=0),
+    }
+    result["_images_full"] = dict(runs.full_mean, scatmech=refs.ref_m[..., :, 0],
+                                  analytic=refs.ana_m[..., :, 0])
+    return result
+
+
+class _RunGroups(NamedTuple):
+    """The runs of one comparison grouped by mesh (:func:`_group_runs`)."""
+
+    summaries: list  # the runs' summaries, in input order
+    resolution: int  # sensor resolution R
+    rebin: int  # pixel-block factor of the compared images
+    groups: dict  # mesh key -> [(rebinned {order: (R/b, R/b, 4)}, scene | None)] per photon seed
+    order: list  # mesh keys in first-seen order
+    per_mesh: dict  # order ("single", "multi", "all") -> per-mesh mean rebinned images
+    full_mean: dict  # order -> mean over meshes of the full-resolution images
+
+
+class _ReferenceImages(NamedTuple):
+    """The model images of one case on the comparison grid (:func:`_reference_images`)."""
+
+    ref_m: np.ndarray  # SCATMECH shadowed facet Mueller BRDF (R, R, 4, 4), full resolution
+    ana_m: np.ndarray  # height-correlated Beckmann-Smith Mueller BRDF (R, R, 4, 4)
+    sep_m: np.ndarray  # separable Beckmann-Smith Mueller BRDF (R, R, 4, 4)
+    ref: np.ndarray  # rebinned first Mueller column of ref_m (unpolarised input): (R/b, R/b, 4)
+    unsh: np.ndarray  # the same of SCATMECH's unshadowed facet model
+    ana: np.ndarray  # the same of ana_m
+    mask: np.ndarray  # the lobe: cells where ref's s0 >= fraction of its maximum
+
+
+def _group_runs(case: ScatmechCase, runs, scenes, b: int) -> _RunGroups:
+    """Load the runs, check that they are independent runs of ``case``, group them by mesh."""
     loaded = [_load(r) for r in runs]
     scenes = list(scenes) if scenes is not None else [None] * len(loaded)
     if len(scenes) != len(loaded):
@@ -523,7 +577,6 @@ def compare_runs(case: ScatmechCase, runs, scenes=None, fraction: float = 0.05, 
     keys = [(_mesh_key(s), s["seed"]) for s in summaries]
     if len(set(keys)) != len(keys):
         raise ValueError("two runs share both mesh and photon seed: they are not independent")
-    b = int(rebin)
     groups: dict = {}
     full: dict = {}
     for (s, im), sc in zip(loaded, scenes):
@@ -535,86 +588,82 @@ def compare_runs(case: ScatmechCase, runs, scenes=None, fraction: float = 0.05, 
     if len(order) < 2 and all(len(groups[k]) < 2 for k in order):
         raise ValueError("need at least two independent runs")
     per_mesh = {o: [np.mean([im[o] for im, _ in groups[k]], axis=0) for k in order] for o in ("single", "multi", "all")}
+    return _RunGroups(summaries, res, b, groups, order, per_mesh, full_mean)
 
+
+def _reference_images(case: ScatmechCase, res: int, n_sub: int, b: int, fraction: float) -> _ReferenceImages:
+    """SCATMECH's shadowed and unshadowed facet models and the analytic Beckmann-Smith models."""
     ref_m = reference_mueller_image(case, res, n_sub)
     unsh_m = reference_mueller_image(case, res, n_sub, shadowed=False)
     ana_m = analytic_mueller_image(case, res, n_sub, "height_correlated")
     sep_m = analytic_mueller_image(case, res, n_sub, "separable")
     ref = rebin_image(ref_m[..., :, 0], b)
     unsh = rebin_image(unsh_m[..., :, 0], b)
-    mask = lobe_mask(ref[..., 0], fraction)
+    ana = rebin_image(ana_m[..., :, 0], b)
+    return _ReferenceImages(ref_m, ana_m, sep_m, ref, unsh, ana, lobe_mask(ref[..., 0], fraction))
 
-    # with one mesh only, the photon seeds are the independent estimates
-    if len(order) >= 2:
-        estimates = per_mesh["single"]
-    else:
-        estimates = [im["single"] for im, _ in groups[order[0]]]
-    result = {
-        "case": case.to_dict(),
-        "runs": [{"seed": s["seed"], "photons": s["photons"], "hit": s["counters"]["hit"],
-                  "R_single": s["energy"]["pol"]["R_single"][0], "R_multi": s["energy"]["pol"]["R_multi"][0],
-                  "mesh_seeds": (s.get("mesh") or {}).get("seeds")} for s in summaries],
-        "n_meshes": len(order),
-        "grid": {"sensor_resolution": res, "rebin": b, "resolution": res // b, "n_sub": n_sub,
-                 "lobe_fraction": fraction},
-        "scatmech": _versions(),
-    }
-    m = metrics_over_runs(estimates, ref, mask)
-    photon = photon_noise_floor([[im["single"] for im, _ in groups[k]] for k in order], ref, mask)
+
+def _independent(runs: _RunGroups, order: str) -> list:
+    """The independent estimates of one scattering order: the per-mesh means, or with one mesh
+    only the photon seeds' images."""
+    if len(runs.order) >= 2:
+        return runs.per_mesh[order]
+    return [im[order] for im, _ in runs.groups[runs.order[0]]]
+
+
+def _lobe_comparison(runs: _RunGroups, refs: _ReferenceImages) -> dict:
+    """The lobe metrics of the single-scattering channel against each model, with pass/fail."""
+    estimates = _independent(runs, "single")
+    mask = refs.mask
+    m = metrics_over_runs(estimates, refs.ref, mask)
+    photon = photon_noise_floor([[im["single"] for im, _ in runs.groups[k]] for k in runs.order], refs.ref, mask)
     for metric in METRICS:
         m[metric]["photon_floor"] = photon.get(metric, float("nan"))
         v, f = m[metric]["value"], m[metric]["floor"]
         m[metric]["debiased"] = float(math.sqrt(max(v * v - f * f, 0.0)))
-    result["single_vs_scatmech"] = m
-    result["pass"] = {k: bool(m[k]["value"] <= tol) for k, tol in TOLERANCES.items()}
-    result["passed"] = all(result["pass"].values())
-    result["single_vs_unshadowed"] = metrics_over_runs(estimates, unsh, mask)
-    ana = rebin_image(ana_m[..., :, 0], b)
-    result["single_vs_smith_height_correlated"] = metrics_over_runs(estimates, ana, mask)
-    result["scatmech_vs_smith_height_correlated"] = lobe_metrics(ref, ana, mask)
+    out = {"single_vs_scatmech": m}
+    out["pass"] = {k: bool(m[k]["value"] <= tol) for k, tol in TOLERANCES.items()}
+    out["passed"] = all(out["pass"].values())
+    out["single_vs_unshadowed"] = metrics_over_runs(estimates, refs.unsh, mask)
+    out["single_vs_smith_height_correlated"] = metrics_over_runs(estimates, refs.ana, mask)
+    out["scatmech_vs_smith_height_correlated"] = lobe_metrics(refs.ref, refs.ana, mask)
     # SCATMECH's own facet Mueller matrices with the height-correlated Smith G2 instead of
     # its shadow function: isolates the shadowing model from everything else
+    unsh, ana = refs.unsh, refs.ana
     g2 = np.where(unsh[..., :1] > 0, ana[..., :1] / np.where(unsh[..., :1] > 0, unsh[..., :1], 1.0), 0.0)
-    result["single_vs_scatmech_facet_x_g2hc"] = metrics_over_runs(estimates, unsh * g2, mask)
+    out["single_vs_scatmech_facet_x_g2hc"] = metrics_over_runs(estimates, unsh * g2, mask)
+    return out
 
-    # circular polarisation: only multiple scattering produces it from unpolarised light
-    x, y, inside, _ = pixel_directions(res // b)
-    if len(order) >= 2:
-        s3_all, s3_single, s3_multi = per_mesh["all"], per_mesh["single"], per_mesh["multi"]
-    else:
-        s3_all, s3_single, s3_multi = ([im[o] for im, _ in groups[order[0]]] for o in ("all", "single", "multi"))
-    result["s3"] = s3_statistics({"all": s3_all, "multi": s3_multi, "single": s3_single}, mask, np.sign(y))
-    result["s3"]["multi_energy_fraction_in_lobe"] = float(
+
+def _circular_polarisation(runs: _RunGroups, mask) -> dict:
+    """``s3`` statistics: only multiple scattering produces circular polarisation from unpolarised light."""
+    _, y, _, _ = pixel_directions(runs.resolution // runs.rebin)
+    s3_all, s3_single, s3_multi = (_independent(runs, o) for o in ("all", "single", "multi"))
+    s3 = s3_statistics({"all": s3_all, "multi": s3_multi, "single": s3_single}, mask, np.sign(y))
+    s3["multi_energy_fraction_in_lobe"] = float(
         np.mean([mu[mask][:, 0].sum() / a[mask][:, 0].sum() for mu, a in zip(s3_multi, s3_all)]))
+    return s3
 
-    # shadowing-masking by exit angle, over the lobe at 1 % of the unshadowed maximum
+
+def _mesh_unshadowed_images(case: ScatmechCase, runs: _RunGroups, n_azimuth: int):
+    """Per mesh the unshadowed single-reflection image of its own facets (rebinned), or None
+    when some run came without its scene."""
+    if any(sc is None for k in runs.order for _, sc in runs.groups[k]):
+        return None
+    return [rebin_image(mesh_unshadowed_image(runs.groups[k][0][1], case, runs.resolution, n_azimuth), runs.rebin)
+            for k in runs.order]
+
+
+def _shadowing(runs: _RunGroups, refs: _ReferenceImages, mesh_imgs, bands_deg) -> dict:
+    """Shadowing-masking by exit angle, over the lobe at 1 % of the unshadowed maximum."""
+    x, y, inside, _ = pixel_directions(runs.resolution // runs.rebin)
     theta_o = np.degrees(np.arcsin(np.clip(np.hypot(x, y), 0.0, 1.0)))
-    shade_mask = lobe_mask(unsh[..., 0], 0.01) & inside
-    models = {"scatmech_smith": ref[..., 0]}
-    models["smith_height_correlated"] = ana[..., 0]
-    models["smith_separable"] = rebin_image(sep_m[..., 0, 0], b)
-    mesh_imgs = None
-    if all(sc is not None for sc in scenes):
-        mesh_imgs = [rebin_image(mesh_unshadowed_image(groups[k][0][1], case, res, n_azimuth), b) for k in order]
-        result["mesh_vs_beckmann_unshadowed"] = {
-            "rel_l2_s0": [float(np.linalg.norm((mi - unsh[..., 0])[mask]) / np.linalg.norm(unsh[..., 0][mask])) for mi in mesh_imgs]}
-    result["shadowing"] = shadowing_by_exit_angle([im[..., 0] for im in per_mesh["single"]], mesh_imgs,
-                                                  models, unsh[..., 0], theta_o, shade_mask, list(bands_deg))
-    result["shadowing_reference"] = "own mesh (facet normals)" if mesh_imgs else "Beckmann D (SCATMECH Facet_BRDF_Model)"
-    result["_images"] = {
-        "single": np.mean(per_mesh["single"], axis=0), "multi": np.mean(per_mesh["multi"], axis=0),
-        "all": np.mean(per_mesh["all"], axis=0), "scatmech": ref, "unshadowed": unsh, "mask": mask,
-        "analytic": ana, "mesh_unshadowed": None if mesh_imgs is None else np.mean(mesh_imgs, axis=0),
-    }
-    result["_images_full"] = dict(full_mean, scatmech=ref_m[..., :, 0],
-                                  analytic=ana_m[..., :, 0])
-    return result
-
-
-def _versions():
-    from ..reference.scatmech import scatmech_versions
-
-    return scatmech_versions()
+    shade_mask = lobe_mask(refs.unsh[..., 0], 0.01) & inside
+    models = {"scatmech_smith": refs.ref[..., 0]}
+    models["smith_height_correlated"] = refs.ana[..., 0]
+    models["smith_separable"] = rebin_image(refs.sep_m[..., 0, 0], runs.rebin)
+    return shadowing_by_exit_angle([im[..., 0] for im in runs.per_mesh["single"]], mesh_imgs,
+                                   models, refs.unsh[..., 0], theta_o, shade_mask, list(bands_deg))
 
 
 def table_row(result: dict) -> dict:
