@@ -266,32 +266,53 @@ EVENT_OK, EVENT_SIDE_MISMATCH, EVENT_LEAK = 0, 1, 2
 
 
 @njit(cache=True)
-def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geometry, media, opaque, dispersive, u,
-                   s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol, new_d, new_pos, status, max_weight):
-    """The hot path: one facet event for each ``active`` photon (arrays updated in place).
+def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs):
+    """The hot path: one facet event for each hit photon (arrays updated in place).
 
-    Per photon: the hit point from Embree's barycentrics ``bary`` on triangle ``prim`` of
-    interface ``iface`` (exactly on the triangle, in float64; ``geometry`` = the stack's
-    packed ``(vertices, faces, face_normals, face_offsets, vertex_offsets)``); the side of the hit
-    (the facet's upward normal ``n_up`` against ``d``)
-    decides the two media and the relative index ``eta = n2/n1`` per channel; Fresnel
-    reflection coefficients for every channel (once when the interface is not dispersive);
-    ``p`` = channel-averaged unpolarised reflectance (clamped to ``[p_min, 1 - p_min]``
-    unless exactly 0 or 1; 1 under total internal reflection and on opaque interfaces);
-    reflect if ``u < p``; rotate the polarised state into the facet's s-p frame and apply
-    the event's Mueller matrix divided by ``p`` or ``1 - p``; scale the scalar weights
-    alike; set the new direction, frame axis, medium and a start point offset by ``eps``
-    to the outgoing side.  An index-matched passage does not count as an interaction.
-    ``status``: EVENT_OK, EVENT_SIDE_MISMATCH (the photon's medium disagreed with the side
-    it hit: float32 round-off, corrected), EVENT_LEAK (it met an opaque interface from
-    inside: dropped by the caller).  ``max_weight``: the largest weight (``s0`` or scalar, over
-    channels) after the event, for Russian roulette.  Photon ``i``'s weights are row ``ids[i]``
-    of ``pol`` / ``nonpol``.  Inactive photons (wrapped across the
-    patch edge, no event) keep ``pos`` and ``d`` and get ``max_weight = inf``.  Uses the
-    optics modules' scalar functions: the same physics as their array functions.
+    The arguments are bundles (tuples, as numba passes them):
+
+    * ``hits = (active, iface, prim, bary)``: this step's Embree hits: which photons had an
+      event (``active``; the others wrapped across the patch edge), the interface, triangle and
+      barycentrics of each;
+    * ``photons = (ids, pos, d, ex, medium, nint)``: the photon state, one row per photon
+      (``ids``: row in the weight arrays, start point, direction, frame axis, the medium it is
+      in, interaction count);
+    * ``geometry``: the stack's packed ``(vertices, faces, face_normals, face_offsets,
+      vertex_offsets)``;
+    * ``media = (media_index, opaque, dispersive)``: ``(n_interfaces + 1, K)`` complex indices,
+      and per interface whether the medium below cannot be entered and whether it depends on
+      the channel;
+    * ``weights = (pol, has_pol, nonpol, has_nonpol)``: the polarised states ``(rows, K, 4, m)``
+      and the non-polarised scalar weights ``(rows, K)``, each with its flag;
+    * ``u``: one uniform random number per photon (the event choice);
+    * ``settings = (s3_sign, p_min, eps)``: the Stokes s3 sign convention, the clamp of the
+      reflection probability, the start-point offset from the surface;
+    * ``outputs = (new_d, new_pos, status, max_weight)``: written per photon.
+
+    Per photon: the hit point from the barycentrics on its triangle (exactly on the triangle,
+    in float64); the side of the hit (the facet's upward normal ``n_up`` against ``d``) decides
+    the two media and the relative index ``eta = n2/n1`` per channel; Fresnel reflection
+    coefficients for every channel (once when the interface is not dispersive); ``p`` =
+    channel-averaged unpolarised reflectance (clamped to ``[p_min, 1 - p_min]`` unless exactly
+    0 or 1; 1 under total internal reflection and on opaque interfaces); reflect if ``u < p``;
+    rotate the polarised state into the facet's s-p frame and apply the event's Mueller matrix
+    divided by ``p`` or ``1 - p``; scale the scalar weights alike; set the new direction, frame
+    axis, medium and a start point offset by ``eps`` to the outgoing side.  An index-matched
+    passage does not count as an interaction.  ``status``: EVENT_OK, EVENT_SIDE_MISMATCH (the
+    photon's medium disagreed with the side it hit: float32 round-off, corrected), EVENT_LEAK
+    (it met an opaque interface from inside: dropped by the caller).  ``max_weight``: the
+    largest weight (``s0`` or scalar, over channels) after the event, for Russian roulette.
+    Inactive photons keep ``pos`` and ``d`` and get ``max_weight = inf``.  Uses the optics
+    modules' scalar functions: the same physics as their array functions.
     """
+    active, iface, prim, bary = hits
+    ids, pos, d, ex, medium, nint = photons
     vertices, faces, face_normals, face_offsets, vertex_offsets = geometry
-    n, k_channels = d.shape[0], media.shape[1]
+    media_index, opaque, dispersive = media
+    pol, has_pol, nonpol, has_nonpol = weights
+    s3_sign, p_min, eps = settings
+    new_d, new_pos, status, max_weight = outputs
+    n, k_channels = d.shape[0], media_index.shape[1]
     coef = np.empty((k_channels, 4))
     hit_pt = np.empty(3)
     n_up = np.empty(3)
@@ -304,6 +325,7 @@ def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geo
                 new_d[i, q], new_pos[i, q] = d[i, q], pos[i, q]
             status[i], max_weight[i] = EVENT_OK, np.inf
             continue
+        # ---- hit point: the barycentric point of the triangle, and its facet normal
         j = iface[i]
         f = face_offsets[j] + prim[i]
         v0 = vertex_offsets[j]
@@ -312,6 +334,7 @@ def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geo
             hit_pt[q] = ((1.0 - bu - bv) * vertices[v0 + faces[f, 0], q] + bu * vertices[v0 + faces[f, 1], q]
                          + bv * vertices[v0 + faces[f, 2], q])
             n_up[q] = face_normals[f, q]
+        # ---- side and media: incident medium n1 by the side hit, transmitted medium n2
         cos_up = d[i, 0] * n_up[0] + d[i, 1] * n_up[1] + d[i, 2] * n_up[2]
         from_above = cos_up < 0.0
         here = j if from_above else j + 1  # the medium the photon is in, by the side it hit
@@ -322,19 +345,21 @@ def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geo
         sign = 1.0 if from_above else -1.0
         for q in range(3):
             normal[q] = sign * n_up[q]  # faces the incident side
-        ci = abs(cos_up)
+        ci = abs(cos_up)  # cos theta_i
         other = j + 1 if from_above else j
         matched = True
         for k in range(k_channels):
-            eta[k] = media[other, k] / media[here, k]
+            eta[k] = media_index[other, k] / media_index[here, k]
             matched = matched and eta[k] == 1.0
+        # ---- Fresnel: reflection Mueller coefficients (a, b, c, s) per channel
         p = 0.0
         for k in range(k_channels):
             if k == 0 or dispersive[j]:
                 a, b, c, s = mueller_reflect_scalar(ci, eta[k], s3_sign)
             coef[k, 0], coef[k, 1], coef[k, 2], coef[k, 3] = a, b, c, s
-            p += 0.5 * a
+            p += 0.5 * a  # R = (F_s + F_p) / 2
         p /= k_channels
+        # ---- event choice: reflect with probability p, else refract
         eta_real = eta[0].real
         if (opaque[j] and from_above) or (1.0 - ci * ci) >= eta_real * eta_real:
             p = 1.0  # reflect only: conductor/mirror below, or total internal reflection
@@ -342,7 +367,8 @@ def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geo
             p = min(max(p, p_min), 1.0 - p_min)
         reflect_here = u[i] < p
         weight = 1.0 / p if reflect_here else 1.0 / (1.0 - p)
-
+        # ---- Mueller update: rotate into the s-p frame of the plane of incidence, apply M / p
+        # (or M / (1 - p)); the scalar weight by R / p (or T / (1 - p))
         plane_of_incidence_axis_scalar(d[i], normal, ex[i], s_axis)
         c2, s2 = frame_rotation_scalar(ex[i], s_axis, d[i])
         w_max = 0.0
@@ -359,6 +385,8 @@ def scatter_events(active, ids, pos, d, ex, medium, nint, iface, prim, bary, geo
                 nonpol[row, k] *= 0.5 * a
                 w_max = max(w_max, nonpol[row, k])
         max_weight[i] = w_max
+        # ---- new direction and frame: s axis as the new frame axis, mirror or Snell direction,
+        # the medium entered and a start point eps off the surface on the outgoing side
         ex[i, 0], ex[i, 1], ex[i, 2] = s_axis[0], s_axis[1], s_axis[2]
         if reflect_here:
             reflect_scalar(d[i], normal, new_d[i])
@@ -415,6 +443,9 @@ def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, v
     low = np.empty(n, np.int64)
     order, keys = np.empty(n, np.int64), np.empty(n, np.int64)
     timespec = np.zeros(2, np.int64)
+    media_bundle = (media, opaque, dispersive)  # the bundles of scatter_events
+    weights = (pol, has_pol, nonpol, has_nonpol)
+    settings = (s3_sign, p_min, eps)
     m, step = n, 0
     while m > 0:
         if coherent:
@@ -484,9 +515,8 @@ def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, v
             break
         # ---- one scattering event per photon that hit
         u = rng.random(m)
-        scatter_events(hit[:m], ids[:m], pos[:m], d[:m], ex[:m], medium[:m], nint[:m], iface[:m], prim[:m], bary[:m],
-                       geometry, media, opaque, dispersive, u, s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol,
-                       new_d[:m], new_pos[:m], status[:m], max_weight[:m])
+        scatter_events((hit[:m], iface[:m], prim[:m], bary[:m]), (ids[:m], pos[:m], d[:m], ex[:m], medium[:m], nint[:m]),
+                       geometry, media_bundle, weights, u, settings, (new_d[:m], new_pos[:m], status[:m], max_weight[:m]))
         n_low = 0
         for i in range(m):
             for q in range(3):
@@ -646,6 +676,8 @@ def _trace_wavefront(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, c
     half_size = 0.5 * stack.size
     periodic = stack.periodic
     media, opaque = setup.media_index, setup.opaque
+    weights = (_NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None)
+    settings = (mueller_module.STOKES_S3_SIGN, P_MIN, eps)
     while len(ph):
         # ---- cast every live photon once (one scene of all interfaces: the first hit is on
         # one of the two interfaces bounding the photon's medium)
@@ -684,10 +716,8 @@ def _trace_wavefront(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, c
         new_d = np.empty((n_live, 3))
         new_pos = np.empty((n_live, 3))
         max_weight = np.empty(n_live)
-        scatter_events(hit, ph.id, ph.pos, ph.d, ph.ex, ph.medium, ph.nint, iface, prim, bary, geometry, media, opaque,
-                       dispersive, rng.random(n_live), mueller_module.STOKES_S3_SIGN, P_MIN, eps,
-                       _NO_STATE if pol is None else pol, pol is not None,
-                       _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None, new_d, new_pos, status, max_weight)
+        scatter_events((hit, iface, prim, bary), (ph.id, ph.pos, ph.d, ph.ex, ph.medium, ph.nint), geometry,
+                       (media, opaque, dispersive), weights, rng.random(n_live), settings, (new_d, new_pos, status, max_weight))
         ph.d, ph.pos = new_d, new_pos
         ph.passes += hit
         out.side_mismatch += int(np.count_nonzero(status == EVENT_SIDE_MISMATCH))
