@@ -10,8 +10,14 @@ import argparse
 import os
 import re
 import sys
+from pathlib import Path
 
+from .analysis.table import sensor_table
+from .engine import RunOptions
 from .errors import InputError
+from .plan import make_plan
+from .run import run_scene
+from .scene import load_scene
 
 
 #: Allowed values of the numeric flags, for one-line messages on a malformed value.
@@ -91,11 +97,7 @@ def main(argv=None) -> int:
 
 
 def _dispatch(args) -> int:
-    from .scene import load_scene
-
     if args.command == "run":
-        from .run import RunOptions, run_scene
-
         scene = load_scene(args.scene)
         opts = RunOptions(
             theta_deg=args.theta, photons=args.photons, seed=args.seed, mueller=args.mueller,
@@ -111,10 +113,6 @@ def _dispatch(args) -> int:
               f"{tm['trace_s']:.2f} s tracing -> {args.out}")
         return 0
     if args.command == "table":
-        from pathlib import Path
-
-        from .analysis.table import sensor_table
-
         out = Path(args.out)
         if out.parent and not out.parent.exists():
             raise InputError("--out", f"folder {out.parent} does not exist")
@@ -129,8 +127,6 @@ def _dispatch(args) -> int:
         print(f"{len(df)} rows -> {out}")
         return 0
     if args.command == "plan":
-        from .plan import make_plan
-
         scene = load_scene(args.scene)
         if args.polarisation not in (None, "polarised", "unpolarised", "both"):
             raise InputError("--polarisation", repr(args.polarisation), "polarised, unpolarised, both")
