@@ -103,6 +103,8 @@ class RunResult:
 
 
 def heightfield_specs(scene: Scene) -> list[HeightfieldSpec]:
+    """One heightfield per layer: the scene's patch size and mesh resolutions, mesh seed
+    ``scene.mesh.seed * 1000 + layer index``."""
     size = scene.patch_size()
     specs = []
     for i, (layer, res) in enumerate(zip(scene.layers, scene.mesh_resolutions())):
@@ -116,6 +118,8 @@ def heightfield_specs(scene: Scene) -> list[HeightfieldSpec]:
 
 
 def trace_setup(scene: Scene, plan: Plan, opts: RunOptions) -> TraceSetup:
+    """The tracer's setup of a run: the traced channels (one when nothing depends on the
+    wavelength), each medium's complex index (air above the first interface), the plan's outputs."""
     wl = plan.wavelengths_nm if plan.traced_channels > 1 else plan.wavelengths_nm[:1]
     media = [np.ones(len(wl), complex)] + [layer.material.index(wl) for layer in scene.layers]
     return TraceSetup(
