@@ -33,8 +33,9 @@ from hypothesis import strategies as st
 
 from needs import require_program
 from simcore import cli
+from simcore.engine import RunOptions
 from simcore.errors import InputError
-from simcore.run import RunOptions, run_scene
+from simcore.run import run_scene
 from simcore.scene import LAYER_KEYS, SCENE_KEYS, Scene, load_scene, scene_from_dict
 
 REPO = Path(__file__).resolve().parents[1]

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from simcore.run import RunOptions, run_scene
+from simcore.engine import RunOptions
+from simcore.run import run_scene
 from simcore.scene import scene_from_dict
 from simcore.sensor import read_exr
 

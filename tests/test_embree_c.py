@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from simcore import embree_c, tracer
-from simcore.run import RunOptions, run_scene
+from simcore.engine import RunOptions
+from simcore.run import run_scene
 from simcore.scene import scene_from_dict
 from simcore.surfaces.heightfield import HeightfieldSpec
 from simcore.surfaces.stack import LayerStack

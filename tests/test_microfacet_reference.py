@@ -258,7 +258,8 @@ PHOTON_SE_FACTOR = 4.0
 
 
 def _run_mirror(alpha, theta_rad, photons=PHOTONS, seed=1):
-    from simcore.run import RunOptions, run_scene
+    from simcore.engine import RunOptions
+    from simcore.run import run_scene
     from simcore.scene import scene_from_dict
 
     scene = scene_from_dict({
@@ -307,7 +308,8 @@ def test_tracer_single_scattering_albedo(albedo_table, cases):
 def test_tracer_single_scattering_image():
     """Single-scattering Stokes image (silver, alpha 0.3, 40 deg) vs the pixel-averaged Mueller BRDF (xy frame)."""
     from simcore.optics.fresnel import fresnel_reflectance
-    from simcore.run import RunOptions, run_scene
+    from simcore.engine import RunOptions
+    from simcore.run import run_scene
     from simcore.scene import scene_from_dict
     from simcore.sensor import pixel_directions
 

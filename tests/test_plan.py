@@ -6,8 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from simcore.engine import RunOptions
 from simcore.plan import make_plan
-from simcore.run import RunOptions, run_scene
+from simcore.run import run_scene
 from simcore.scene import load_scene, scene_from_dict
 
 DIELECTRIC_STACK = [{"material": "dielectric", "ior": 1.5, "roughness": 0.2},

@@ -200,7 +200,8 @@ def _scene(seed, sensor=16):
 
 @needs_scatmech
 def test_compare_runs_end_to_end(tmp_path):
-    from simcore.run import RunOptions, run_scene
+    from simcore.engine import RunOptions
+    from simcore.run import run_scene
 
     scenes = [_scene(1), _scene(1), _scene(2)]
     runs = [run_scene(s, RunOptions(theta_deg=40.0, photons=8000, seed=seed, workers=1))

@@ -251,7 +251,8 @@ def _scene(alpha, sensor, mesh=None):
 
 
 def _mueller_run(alpha, sensor, photons, seed=11, mesh=None):
-    from simcore.run import RunOptions, run_scene
+    from simcore.engine import RunOptions
+    from simcore.run import run_scene
 
     s = run_scene(_scene(alpha, sensor, mesh), RunOptions(theta_deg=40.0, photons=photons, seed=seed, mueller=True, workers=1))
     return s["_images"]["up"]["pol"]  # (2 orders, R, R, K, 4, 4)
