@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from simcore import embree_c, tracer
-from simcore.run import RunOptions, run_scene
+from simcore.engine import RunOptions
+from simcore.run import run_scene
 from simcore.scene import scene_from_dict
 from simcore.surfaces.heightfield import HeightfieldSpec
 from simcore.surfaces.stack import LayerStack
@@ -108,7 +109,7 @@ def test_threads_sharing_one_scene_trace_what_one_thread_traces():
     from concurrent.futures import ThreadPoolExecutor
 
     from simcore.plan import make_plan
-    from simcore.run import heightfield_specs, trace_setup
+    from simcore.engine import heightfield_specs, trace_setup
 
     scene = scene_from_dict({"name": "t", "layers": GOLD_UNDER_COAT, "wavelengths_nm": [460, 620],
                              "sensor": {"resolution": 32}, "mesh": {"resolution": [64, 64]}})
