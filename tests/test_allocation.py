@@ -33,6 +33,14 @@ def test_round_budget_goes_to_the_cheapest_reachable_answers_first():
     assert out["hopeless"]["next_chunks"] == 2  # predicted beyond its cap: served last, nothing left
 
 
+def test_entries_beyond_their_cap_are_served_cheapest_need_first():
+    ests = {"a_far": estimate(2, False, 10**9), "b_near": estimate(2, False, 9000), "c_cheap": estimate(2, False, 4000)}
+    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_photons=9000)  # 9 chunks this round
+    assert out["c_cheap"]["next_chunks"] == 4  # reachable: +2
+    assert out["b_near"]["next_chunks"] == 8  # beyond the cap (needs 9), but the nearest: +6 to the cap
+    assert out["a_far"]["next_chunks"] == 3  # what is left: +1, whatever its name sorts like
+
+
 def test_an_open_entry_always_asks_for_at_least_one_more_chunk():
     out = allocate.allocate({"x": estimate(3, False, 10)}, photons_per_chunk=1000, max_chunks=8, round_photons=10**6)
     assert out["x"]["next_chunks"] == 4

@@ -3,9 +3,10 @@ the next round (docs/statistics.md, "How the campaign uses it").
 
 An answered entry (resolved or bounded, ADM and, for conductors, MDM) keeps its chunks. An open
 entry asks for ``ceil(photons_needed / photons_per_chunk)`` chunks in all (at least one more), at
-most ``max_chunks``. The round's photons are capped (``round_photons``): requests are granted
-cheapest first, those that the cap lets the entry reach its answer before those that it does not
-(predicted to need more than ``max_chunks``); a request the rest of the round's photons cannot
+most ``max_chunks``. The round's photons are capped (``round_photons``): requests are granted in
+the order of the photons each entry is predicted to need for its answer, cheapest first, so that
+entries the cap lets reach their answer come before those predicted to need more than
+``max_chunks`` (which get only what is left); a request the rest of the round's photons cannot
 cover gets what is left, in whole chunks. An entry still open after the last round is ``budget``.
 """
 
@@ -33,9 +34,9 @@ def allocate(estimates: dict, photons_per_chunk: int, max_chunks: int, round_pho
                     **{f"{q}_status": lobe[q]["status"] for q in ("adm", "mdm") if q in lobe},
                     **{f"{q}_interval": [lobe[q]["value"], lobe[q]["low"], lobe[q]["high"]] for q in ("adm", "mdm") if q in lobe}}
         if want > n:
-            requests.append((not reachable, want - n, key))
+            requests.append((head["photons_needed"], key, want - n))
     left = int(round_photons) // int(photons_per_chunk)  # chunks this round may add in all
-    for _, extra, key in sorted(requests):
+    for _, key, extra in sorted(requests):
         grant = min(extra, left)
         out[key]["next_chunks"] += grant
         left -= grant
