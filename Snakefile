@@ -1,11 +1,11 @@
 # The campaign (paper §5) and its validations (paper §4) as one workflow (see workflow/README.md).
 #
-#   snakemake --cores 2                        # profile `default`: campaign, validations, studies
-#   snakemake --cores 2 --config profile=smoke # a few minutes
+#   snakemake --cores 2                        # preset `default`: campaign, validations, studies
+#   snakemake --cores 2 --config preset=smoke  # a few minutes
 #   snakemake --cores 2 heitz                  # only the Heitz comparison
 #   snakemake --report report.html             # HTML report of the finished run
 #
-# The profile (configs/campaign/<profile>.yaml) is deep-merged with --config values and
+# The preset (configs/campaign/<preset>.yaml) is deep-merged with --config values and
 # validated against workflow/schemas/config.schema.yaml before anything runs.
 
 from snakemake.utils import min_version

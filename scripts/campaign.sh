@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Set up (if needed) and run the whole campaign on its default profile into the report:
+# Set up (if needed) and run the whole campaign on its default preset into the report:
 # reports/report.html (Snakemake's HTML report), reports/*.md|csv (the tables) and
-# reports/provenance.json (commit, profile, wall times, date, cores).
+# reports/provenance.json (commit, preset, wall times, date, cores).
 # The campaign part (simulations 1-16 through to the summary, target `campaign_summary`) runs
 # first and is timed on its own; then everything else of the default target.
 set -euo pipefail
@@ -19,18 +19,18 @@ mkdir -p reports
 $PY -m snakemake --cores "$CORES" --report reports/report.html "$@"
 OUTDIR=$($PY - "$@" <<'PYEOF'
 import sys, yaml
-profile, outdir = "default", None
+preset, outdir = "default", None
 args = sys.argv[1:]
 for i, a in enumerate(args):
     for tok in args[i + 1:] if a == "--config" else []:
         if tok.startswith("-"):
             break
         key, _, val = tok.partition("=")
-        if key == "profile":
-            profile = val
+        if key == "preset":
+            preset = val
         if key == "outdir":
             outdir = val
-print(outdir or yaml.safe_load(open(f"configs/campaign/{profile}.yaml"))["outdir"])
+print(outdir or yaml.safe_load(open(f"configs/campaign/{preset}.yaml"))["outdir"])
 PYEOF
 )
 for table in "$OUTDIR"/summary/summary.md "$OUTDIR"/summary/summary_by_angle.csv "$OUTDIR"/summary/verdict.csv \
@@ -47,7 +47,7 @@ started, campaign_s, all_s, cores, outdir, args = sys.argv[1:7]
 commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
 dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip())
 cfg = json.load(open(os.path.join(outdir, "summary", "status_counts.json"))) if os.path.exists(os.path.join(outdir, "summary", "status_counts.json")) else None
-prov = {"commit": commit, "uncommitted_changes": dirty, "profile_args": args or "(default profile)", "outdir": outdir,
+prov = {"commit": commit, "uncommitted_changes": dirty, "snakemake_args": args or "(default preset)", "outdir": outdir,
         "started_utc": started, "wall_s": {"campaign_summary": int(campaign_s), "default_target": int(all_s)},
         "cores": int(cores), "machine_cores": os.cpu_count(), "status_counts": cfg}
 json.dump(prov, open("reports/provenance.json", "w"), indent=1)

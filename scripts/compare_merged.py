@@ -1,4 +1,4 @@
-"""Are two campaign runs of the same commit and profile identical?
+"""Are two campaign runs of the same commit and preset identical?
 
     python3 scripts/compare_merged.py OUTDIR_A OUTDIR_B
 

@@ -2,7 +2,7 @@
 # The cluster path end to end: the smoke campaign through a real SLURM (scripts/slurm_local.sh),
 # submitted by `snakemake --executor slurm` with the project's cluster profile configs/slurm plus
 # only the local partition name; then the report; then the identity check against a local
-# `--cores 2` run of the same commit and profile (scripts/compare_merged.py: every merged
+# `--cores 2` run of the same commit and preset (scripts/compare_merged.py: every merged
 # summary.json field and EXR channel, exactly). Exits 0 only if all of that holds; stops the
 # local SLURM again if this script started it.
 #
@@ -58,7 +58,7 @@ EOF
 echo "slurm_smoke: profile configs/slurm with default-resources.slurm_partition=$PARTITION"
 
 rm -rf "$OUT"
-$PY -m snakemake --profile "$TMP/profile" --config profile=smoke "outdir=$OUT" >"$TMP/slurm-run.log" 2>&1
+$PY -m snakemake --profile "$TMP/profile" --config preset=smoke "outdir=$OUT" >"$TMP/slurm-run.log" 2>&1
 rc=$?
 cp "$TMP/slurm-run.log" "$OUT.log" 2>/dev/null || true
 [ "$rc" -eq 0 ] || { tail -40 "$TMP/slurm-run.log" >&2; fail "snakemake --executor slurm exited $rc (log: $OUT.log)"; }
@@ -73,10 +73,10 @@ N_COMPLETED=$(grep -c "|COMPLETED$" "$TMP/sacct.txt")
 echo "slurm_smoke: SLURM run: $N_SUBMITTED jobs submitted; sacct: $N_COMPLETED COMPLETED," \
   "$((N_KNOWN - N_COMPLETED)) other (a failed attempt is retried: profile retries)"
 [ "$N_KNOWN" -eq "$N_SUBMITTED" ] || fail "sacct knows $N_KNOWN of the $N_SUBMITTED submitted jobs"
-$PY -m snakemake -n --config profile=smoke "outdir=$OUT" >"$TMP/dry.log" 2>&1 || fail "dry run after the SLURM run failed"
+$PY -m snakemake -n --config preset=smoke "outdir=$OUT" >"$TMP/dry.log" 2>&1 || fail "dry run after the SLURM run failed"
 grep -q "Nothing to be done" "$TMP/dry.log" || { cat "$TMP/dry.log" >&2; fail "the SLURM run left jobs to do"; }
 
-$PY -m snakemake --config profile=smoke "outdir=$OUT" --report "$OUT/report.html" >"$TMP/report.log" 2>&1 \
+$PY -m snakemake --config preset=smoke "outdir=$OUT" --report "$OUT/report.html" >"$TMP/report.log" 2>&1 \
   || { tail -20 "$TMP/report.log" >&2; fail "report"; }
 test -s "$OUT/report.html" || fail "no report $OUT/report.html"
 test -s "$OUT/summary/summary.md" || fail "the SLURM run wrote no $OUT/summary/summary.md"
@@ -84,7 +84,7 @@ T_REPORT=$(now)
 
 if [ "$MAKE_REFERENCE" -eq 1 ]; then
   rm -rf "$REFERENCE"
-  $PY -m snakemake --cores 2 --config profile=smoke "outdir=$REFERENCE" --quiet rules >"$TMP/local-run.log" 2>&1 \
+  $PY -m snakemake --cores 2 --config preset=smoke "outdir=$REFERENCE" --quiet rules >"$TMP/local-run.log" 2>&1 \
     || { tail -40 "$TMP/local-run.log" >&2; fail "the local --cores 2 run"; }
 fi
 T_LOCAL=$(now)

@@ -670,7 +670,7 @@ SMOKE_TARGET = "results/merged/campaign/sim01/theta60"
 def _snakemake(workdir, *extra, timeout=300, popen=False):
     targets = [] if "--unlock" in extra else [f"{SMOKE_TARGET}/summary.json"]
     cmd = [require_program("snakemake"), *targets, "-s", str(REPO / "Snakefile"), "-d", str(workdir),
-           "--cores", "1", *extra, "--config", "profile=smoke", "outdir=results",
+           "--cores", "1", *extra, "--config", "preset=smoke", "outdir=results",
            "campaign={sims: {sim01: [60]}}"]  # one entry: its round-1 chunks, the checkpoint, round 2, the merge
     if popen:
         return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV, start_new_session=True)
@@ -716,7 +716,7 @@ def _outputs(workdir):
 
 
 def test_interrupted_snakemake_campaign_resumes_to_identical_outputs(tmp_path):
-    """Smoke profile, one scene x angle (scene -> 2 simulate chunks -> estimate -> the allocation
+    """Smoke preset, one scene x angle (scene -> 2 simulate chunks -> estimate -> the allocation
     checkpoint -> the chunks of round 2 -> merge): a campaign killed
     (SIGKILL to snakemake and its jobs) after the first chunk, then unlocked and resumed, ends
     with the same outputs as an uninterrupted campaign."""

@@ -44,7 +44,7 @@ OVERRIDES = documented_overrides()
 def test_the_docs_show_overrides():
     assert len(OVERRIDES) >= 5, OVERRIDES  # a parser that finds nothing would make the next test vacuous
     keys = {a.split("=", 1)[0] for args in OVERRIDES for a in args}
-    assert {"profile", "scatmech", "ellipsometry", "accuracy", "targets", "campaign"} <= keys, keys
+    assert {"preset", "scatmech", "ellipsometry", "accuracy", "targets", "campaign"} <= keys, keys
 
 
 @pytest.mark.parametrize("args", OVERRIDES, ids=[" ".join(a) for a in OVERRIDES])

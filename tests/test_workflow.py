@@ -1,5 +1,5 @@
 """Fast tests of the campaign workflow (well under 60 s): config validation, a dry run of the
-smoke profile, the difference statistics on synthetic images, the chunk merge, helpers."""
+smoke preset, the difference statistics on synthetic images, the chunk merge, helpers."""
 
 from __future__ import annotations
 
@@ -22,17 +22,17 @@ from needs import require_module, require_program  # noqa: E402
 from simcore.analysis import difference as dif  # noqa: E402
 from simcore.analysis import merge  # noqa: E402
 
-def profile(name="default"):
+def preset(name="default"):
     cfg = yaml.safe_load((REPO / "configs" / "campaign" / f"{name}.yaml").read_text())
     return cfg
 
 
 # ----------------------------------------------------------------------------- config
 @pytest.mark.parametrize("name", ["default", "smoke", "paper"])
-def test_profiles_validate(name):
+def test_presets_validate(name):
     from snakemake.utils import validate
 
-    validate(profile(name), str(SCHEMA))
+    validate(preset(name), str(SCHEMA))
 
 
 @pytest.mark.parametrize(
@@ -49,7 +49,7 @@ def test_schema_rejects_bad_values(path, value, words):
     from snakemake.exceptions import WorkflowError
     from snakemake.utils import validate
 
-    cfg = profile("smoke")
+    cfg = preset("smoke")
     node = cfg
     for key in path[:-1]:
         node = node[key]
@@ -65,7 +65,7 @@ def test_schema_rejects_unknown_key():
     from snakemake.exceptions import WorkflowError
     from snakemake.utils import validate
 
-    cfg = profile("smoke")
+    cfg = preset("smoke")
     cfg["simulate"]["photon"] = 10
     with pytest.raises(WorkflowError):
         validate(cfg, str(SCHEMA))
@@ -76,14 +76,25 @@ def _snakemake(*args, timeout=120):
 
 
 def test_workflow_reports_bad_config_clearly():
-    proc = _snakemake("--config", "profile=smoke", "simulate={photons_per_chunk: 0}")
+    proc = _snakemake("--config", "preset=smoke", "simulate={photons_per_chunk: 0}")
     assert proc.returncode != 0
     text = proc.stdout + proc.stderr
     assert "bad config" in text and "simulate.photons_per_chunk" in text and "minimum" in text
 
 
-def test_dry_run_smoke_profile():
-    proc = _snakemake("--config", "profile=smoke")
+@pytest.mark.parametrize("args, words", [
+    (["profile=smoke"], ["unknown key 'profile'", "--config preset=smoke"]),
+    (["preset=nosuch"], ["preset", "'nosuch'", "smoke"]),
+])
+def test_workflow_names_the_preset_key(args, words):
+    proc = _snakemake("--config", *args)
+    assert proc.returncode != 0
+    text = proc.stdout + proc.stderr
+    assert all(w in text for w in words), text[-2000:]
+
+
+def test_dry_run_smoke_preset():
+    proc = _snakemake("--config", "preset=smoke")
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 

@@ -1,12 +1,12 @@
-# Profile `default`: the whole campaign and the Heitz comparison in about an hour on 2 cores.
-# Select another with `snakemake --config profile=smoke`; override any value with --config.
+# Preset `default`: the whole campaign and the Heitz comparison in about an hour on 2 cores.
+# Select another with `snakemake --config preset=smoke`; override any value with --config.
 # Budget: sims 1-16 x 4 angles, each entry answered to the targets below in rounds of chunks of
 # 524 288 photons (8 batches each): 2 chunks in round 1, then what its interval needs, up to 16
 # chunks (8.4e6 photons), at most 7e7 photons per adaptive round over all entries, 3 rounds in all;
 # the scenes' own meshes, 5-degree polar cells (10-degree cells and the 32^2, 64^2 Cartesian grids
 # reported beside). Heitz: 4 chunks x 5e4 = 2e5 photons per entry (binomial SE <= sqrt(0.25/2e5)
 # = 0.0011 < 0.002) at two mesh resolutions.
-profile: default
+preset: default
 description: every entry answered to its accuracy target or its photon cap, Heitz comparison with SE < 0.002 (about 1 h on 2 cores)
 outdir: results
 simulate:

@@ -1,8 +1,8 @@
-# Profile `paper`: paper-scale photon counts for a cluster (see configs/slurm/config.yaml):
+# Preset `paper`: paper-scale photon counts for a cluster (see configs/slurm/config.yaml):
 # sims 1-16 x 4 angles, each entry answered in rounds of chunks of 4.2e6 photons, up to 64 chunks
 # (2.7e8 per entry, the order of the paper's runs), sensor 256^2 on 2.5-degree polar cells; Heitz: 1e7 photons per entry (SE <= 1.6e-4)
 # at the default mesh and at twice its resolution.
-profile: paper
+preset: paper
 description: paper-scale campaign for a SLURM cluster
 outdir: results/paper
 simulate:

@@ -1,6 +1,6 @@
-# Profile `smoke`: checks the plumbing end to end in a few minutes (numbers are NOT results:
+# Preset `smoke`: checks the plumbing end to end in a few minutes (numbers are NOT results:
 # coarse meshes that under-resolve the roughness, tiny photon counts).
-profile: smoke
+preset: smoke
 description: plumbing check - every rule and all 64 entries in 2 allocation rounds, tiny photon counts, coarse meshes
 outdir: results/smoke
 simulate:

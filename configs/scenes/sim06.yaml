@@ -1,5 +1,5 @@
 # sim06: SPEC §6 / paper Tables 3-4 (layers top first). Mesh and sensor defaults
-# resolve each layer's roughness (simcore.scene); the campaign profile may override them.
+# resolve each layer's roughness (simcore.scene); the campaign preset may override them.
 name: sim06
 layers:
   - {material: conductor, metal: gold, roughness: 0.25}

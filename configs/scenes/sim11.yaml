@@ -1,5 +1,5 @@
 # sim11: SPEC §6 / paper Tables 3-4 (layers top first). Mesh and sensor defaults
-# resolve each layer's roughness (simcore.scene); the campaign profile may override them.
+# resolve each layer's roughness (simcore.scene); the campaign preset may override them.
 name: sim11
 layers:
   - {material: dielectric, ior: 1.5, roughness: 0.1}

@@ -1,13 +1,13 @@
 # Snakemake profile for a SLURM cluster (snakemake-executor-plugin-slurm, in the `workflow` extra):
 #
-#   snakemake --profile configs/slurm --config profile=paper
+#   snakemake --profile configs/slurm --config preset=paper
 #
 # Before the first run set your partition (and account) under default-resources below; see
 # "Running on a cluster" in workflow/README.md. Edit them here: --default-resources on the command
 # line replaces this whole default-resources mapping. Every job is one core (threads: 1,
 # cpus_per_task: 1); simulate jobs declare mem_mb and runtime (minutes) computed from the mesh size
 # and the photons of their chunk (workflow/rules/common.smk: sim_mem_mb, sim_runtime_min; tune them
-# with the `resources` section of the campaign profile). Tested end to end on a local single-node
+# with the `resources` section of the campaign preset). Tested end to end on a local single-node
 # SLURM by scripts/slurm_smoke.sh, with slurm_partition replaced by that cluster's `local`.
 executor: slurm
 jobs: 400                  # simultaneously submitted jobs

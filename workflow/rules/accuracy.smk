@@ -3,15 +3,15 @@
 # runs at equal time; the cost of polarisation and Mueller accumulation; what the planner's
 # exact skips save; and the planner's decision (with the pilot) for all 16 campaign scenes.
 #
-#   snakemake --cores 2 accuracy                        # default profile (about 10 min)
-#   snakemake --cores 2 accuracy --config profile=smoke # plumbing check
+#   snakemake --cores 2 accuracy                        # default preset (about 10 min)
+#   snakemake --cores 2 accuracy --config preset=smoke  # plumbing check
 #
-# Settings: the `accuracy` section of the profile (configs/campaign/*.yaml, described in
+# Settings: the `accuracy` section of the preset (configs/campaign/*.yaml, described in
 # workflow/schemas/config.schema.yaml), e.g. --config "accuracy={skip_photons: 20000}".
 
 ACC = config["accuracy"]
 ACCURACY_CASES = {scene: float(theta) for scene, theta in ACC["cases"].items()}
-# the realisation study runs the campaign's own scenes: those of its scenes the profile simulates
+# the realisation study runs the campaign's own scenes: those of its scenes the preset simulates
 REALISATION_SIMS = [s for s in config["realisation"]["sims"] if s in CAMPAIGN]
 if int(ACC["sensor"]) % int(ACC["grid"]):
     _config_error("accuracy.grid", f"{ACC['grid']} does not divide accuracy.sensor {ACC['sensor']}")

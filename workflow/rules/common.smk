@@ -1,4 +1,4 @@
-# Configuration: the profile, its validation, and the helpers every rule file uses.
+# Configuration: the preset, its validation, and the helpers every rule file uses.
 
 import sys
 from pathlib import Path
@@ -10,15 +10,18 @@ from snakemake.utils import validate
 sys.path.insert(0, str(Path(workflow.basedir) / "workflow" / "scripts"))
 import wfcommon  # noqa: E402
 
-# -------------------------------------------------------------------- the profile
-_PROFILE = str(config.get("profile", "default"))
-_PROFILE_FILE = Path(workflow.basedir) / "configs" / "campaign" / f"{_PROFILE}.yaml"
-if not _PROFILE_FILE.exists():
-    known = sorted(p.stem for p in _PROFILE_FILE.parent.glob("*.yaml"))
-    raise WorkflowError(f"config: profile: no profile {_PROFILE!r} (allowed: {', '.join(known)})")
+# -------------------------------------------------------------------- the preset
+if "profile" in config:
+    raise WorkflowError(f"config: unknown key 'profile': the campaign preset is chosen with preset=NAME "
+                        f"(e.g. --config preset={config['profile']}); --profile is Snakemake's own option")
+_PRESET = str(config.get("preset", "default"))
+_PRESET_FILE = Path(workflow.basedir) / "configs" / "campaign" / f"{_PRESET}.yaml"
+if not _PRESET_FILE.exists():
+    known = sorted(p.stem for p in _PRESET_FILE.parent.glob("*.yaml"))
+    raise WorkflowError(f"config: preset: no preset {_PRESET!r} (allowed: {', '.join(known)})")
 _overrides = {k: v for k, v in config.items()}
-_merged = yaml.safe_load(_PROFILE_FILE.read_text()) or {}
-_merged["profile"] = _PROFILE
+_merged = yaml.safe_load(_PRESET_FILE.read_text()) or {}
+_merged["preset"] = _PRESET
 
 
 def _coerce(value):
@@ -38,8 +41,8 @@ def _coerce(value):
 
 
 config.clear()
-config.update(wfcommon.deep_merge(_merged, {k: _coerce(v) for k, v in _overrides.items() if k != "profile"}))
-config["profile"] = _PROFILE
+config.update(wfcommon.deep_merge(_merged, {k: _coerce(v) for k, v in _overrides.items() if k != "preset"}))
+config["preset"] = _PRESET
 if isinstance(_overrides.get("campaign"), dict) and "sims" in _overrides["campaign"]:
     config["campaign"]["sims"] = _coerce(_overrides["campaign"]["sims"])  # replace, do not extend
 _SCHEMA_FILE = Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml"
@@ -61,11 +64,11 @@ def _validation_message():
 try:
     validate(config, "../schemas/config.schema.yaml")
 except WorkflowError:
-    raise WorkflowError(f"bad config (profile {_PROFILE}, file {_PROFILE_FILE.name}): {_validation_message()}") from None
+    raise WorkflowError(f"bad config (preset {_PRESET}, file {_PRESET_FILE.name}): {_validation_message()}") from None
 
 
 def _config_error(field, message):
-    raise WorkflowError(f"bad config (profile {_PROFILE}): {field}: {message}")
+    raise WorkflowError(f"bad config (preset {_PRESET}): {field}: {message}")
 
 
 OUT = config["outdir"].rstrip("/")
@@ -93,7 +96,7 @@ CAMPAIGN = {sim: [wfcommon.theta_label(t) for t in angles] for sim, angles in co
 HEITZ_ENTRIES = wfcommon.heitz_entries()
 HEITZ_VARIANTS = [f"f{float(f):g}" for f in HEITZ["mesh_factors"]]
 
-# Every scene the profile uses is parsed and validated by simcore before work starts.
+# Every scene the preset uses is parsed and validated by simcore before work starts.
 _SCENES = {}
 for _name in sorted(set(CAMPAIGN) | {e["scene"] for e in HEITZ_ENTRIES}):
     _path = wfcommon.SCENE_DIR / f"{_name}.yaml"

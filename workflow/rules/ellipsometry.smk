@@ -1,7 +1,7 @@
 # The virtual ellipsometer (paper §4.3-4.4, Figs. 6-9):
 #
-#   snakemake --cores 2 ellipsometry                        # default profile (about 6 min on 2 cores)
-#   snakemake --cores 2 ellipsometry --config profile=smoke # plumbing check (about 1 min; not results)
+#   snakemake --cores 2 ellipsometry                        # default preset (about 6 min on 2 cores)
+#   snakemake --cores 2 ellipsometry --config preset=smoke  # plumbing check (about 1 min; not results)
 #
 # Surfaces: the procedural gold-coated P1200 sandpaper (configs/sandpaper/p1200.yaml,
 # simcore/surfaces/sandpaper.py) and a Beckmann gold surface (configs/scenes/ellipsometry_gold_a0.3.yaml).
@@ -18,7 +18,7 @@
 # else $SIMCORE_ELLIPSOMETER_DATA, else reference_data/ellipsometer_measured.csv if that file exists;
 # the figures then overlay it and the note quantifies the agreement.
 #
-# Settings: the `ellipsometry` section of the profile (configs/campaign/*.yaml, described in
+# Settings: the `ellipsometry` section of the preset (configs/campaign/*.yaml, described in
 # workflow/schemas/config.schema.yaml), e.g. --config "ellipsometry={meshes: 8}".
 
 import os
@@ -153,7 +153,7 @@ rule ellipsometry_summary:
         surfaces=list(ELL_SURFACES),
         thetas=ELL_THETAS,
         settings=ELL,
-        profile=config["profile"],
+        preset=config["preset"],
     threads: 1
     resources:
         mem_mb=2000,

@@ -1,7 +1,7 @@
 # SCATMECH comparison (paper §4.2, Fig. 4):
 #
-#   snakemake --cores 2 scatmech                        # default profile (about 15 min on 2 cores)
-#   snakemake --cores 2 scatmech --config profile=smoke # plumbing check (about 3 min; not results)
+#   snakemake --cores 2 scatmech                        # default preset (about 15 min on 2 cores)
+#   snakemake --cores 2 scatmech --config preset=smoke  # plumbing check (about 3 min; not results)
 #
 # Per case (scene x incidence angle): `meshes` surface realisations (mesh.seed = 1..meshes), one
 # photon seed each, plus a second photon seed on the first mesh (the photon-only noise floor);
@@ -10,7 +10,7 @@
 # {OUT}/scatmech/: scatmech_comparison.csv/.md (the table), scatmech_shadowing.csv, per-case
 # comparison.json and the figures (maps_<case>.png, shadowing.png) registered in the report.
 #
-# Settings: the `scatmech` section of the profile (configs/campaign/*.yaml, described in
+# Settings: the `scatmech` section of the preset (configs/campaign/*.yaml, described in
 # workflow/schemas/config.schema.yaml), e.g. --config "scatmech={meshes: 4}".
 
 import re
@@ -33,7 +33,7 @@ wildcard_constraints:
 
 
 rule scatmech_scene:
-    """One surface realisation of a case's scene: mesh.seed = 1 + mesh index, the profile's sensor."""
+    """One surface realisation of a case's scene: mesh.seed = 1 + mesh index, the preset's sensor."""
     input:
         lambda wc: f"configs/scenes/{SCATMECH_CASES[wc.scmcase][0]}.yaml",
     output:
@@ -155,7 +155,7 @@ rule scatmech_table:
     params:
         cases=list(SCATMECH_CASES),
         settings=SCM,
-        profile=config["profile"],
+        preset=config["preset"],
     threads: 1
     resources:
         mem_mb=2000,

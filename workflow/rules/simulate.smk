@@ -1,12 +1,12 @@
 # scene -> simulate (per scene x theta x chunk) -> merge chunks.
 #
-# {mesh} is "campaign" (the profile's mesh/sensor overrides) or "f<factor>" (the scene's own
+# {mesh} is "campaign" (the preset's mesh/sensor overrides) or "f<factor>" (the scene's own
 # meshes x factor, the Heitz convergence variants).  {theta} is in degrees ("60") or radians
 # ("0.5rad", as in the Heitz tables).
 
 
 rule scene:
-    """The scene a simulate job runs: the source scene plus the profile's overrides."""
+    """The scene a simulate job runs: the source scene plus the preset's overrides."""
     input:
         "configs/scenes/{scene}.yaml",
     output:
@@ -15,7 +15,7 @@ rule scene:
         mesh=lambda wc: mesh_settings(wc.mesh),
         sensor_resolution=lambda wc: sensor_override(wc.mesh),
         # the derived scene itself is a parameter: when simcore's defaults (patch size, mesh
-        # resolutions) or the profile change it, this job and everything downstream reruns
+        # resolutions) or the preset change it, this job and everything downstream reruns
         derived=lambda wc: derived_scene(wc.scene, wc.mesh),
     conda:
         "../envs/simcore.yaml"

@@ -55,7 +55,7 @@ rule summary:
         curve_thresholds=ANALYSIS["curve_thresholds"],
         cells=ANALYSIS["cells"],
         targets=TARGETS,
-        profile=config["profile"],
+        preset=config["preset"],
     conda:
         "../envs/simcore.yaml"
     log:

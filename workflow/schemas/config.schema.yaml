@@ -1,21 +1,21 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: >
-  Campaign configuration (a profile from configs/campaign/<profile>.yaml, deep-merged with
+  Campaign configuration (a preset from configs/campaign/<preset>.yaml, deep-merged with
   any --config values). Validated at workflow start by snakemake.utils.validate.
 type: object
 additionalProperties: false
-required: [profile, outdir, simulate, mesh, sensor, campaign, analysis, targets, scatmech, ellipsometry, accuracy, realisation, heitz, resources, render]
+required: [preset, outdir, simulate, mesh, sensor, campaign, analysis, targets, scatmech, ellipsometry, accuracy, realisation, heitz, resources, render]
 properties:
-  profile:
+  preset:
     type: string
     pattern: "^[A-Za-z0-9_-]+$"
-    description: name of the profile file in configs/campaign (without .yaml)
+    description: name of the campaign preset file in configs/campaign (without .yaml), chosen with --config preset=NAME
   description:
     type: string
   outdir:
     type: string
     minLength: 1
-    description: folder that receives every generated file of this profile
+    description: folder that receives every generated file of this preset
   simulate:
     type: object
     additionalProperties: false

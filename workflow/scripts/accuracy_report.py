@@ -14,7 +14,7 @@ from simcore.analysis import accuracy as acc  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
 studies = [json.loads(Path(p).read_text()) for p in sm.input.studies]
-budget_photons = float(sm.params.campaign_photons)  # photons per simulation and angle in the default profile
+budget_photons = float(sm.params.campaign_photons)  # photons per simulation and angle in the default preset
 target = 0.01
 
 summary = []

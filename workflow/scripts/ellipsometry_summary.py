@@ -198,10 +198,10 @@ def acceptance_sensitivity(t, surfaces, thetas, accs):
     return out
 
 
-def note(t, summaries, mesh, surfaces, thetas, settings, profile, measured_path, agreement):
+def note(t, summaries, mesh, surfaces, thetas, settings, preset, measured_path, agreement):
     acc = float(settings["acceptance_deg"][0])
     out = ["# Virtual ellipsometry: procedural sandpaper vs Beckmann gold", ""]
-    out.append(f"Profile `{profile}`. Instrument (simcore/analysis/ellipsometer.py): {settings['wavelength_nm']:g} nm; six inputs "
+    out.append(f"Preset `{preset}`. Instrument (simcore/analysis/ellipsometer.py): {settings['wavelength_nm']:g} nm; six inputs "
                "(linear 0°, 45°, 90°, 135°, left circular s3 = +1, right circular s3 = −1, in the incident beam's psps frame, "
                "0° = s); analyser at 0°, 45°, 90°, 135° (from s towards p) in the exit beam's psps frame; exit angles in the "
                f"plane of incidence from θ_i − {settings['exit_half_range_deg']:g}° to θ_i + {settings['exit_half_range_deg']:g}° in "
@@ -311,7 +311,7 @@ def main(sm, log):
                 parts.append(summ)
         agreement = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=AGREEMENT_COLUMNS)
     (agreement if agreement is not None else pd.DataFrame(columns=AGREEMENT_COLUMNS)).to_csv(sm.output.agreement, index=False)
-    text = note(tables, summaries, mesh, surfaces, thetas, settings, sm.params.profile, measured_path, agreement)
+    text = note(tables, summaries, mesh, surfaces, thetas, settings, sm.params.preset, measured_path, agreement)
     Path(sm.output.note).write_text(text)
     print(text, file=log)
 

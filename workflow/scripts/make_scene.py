@@ -1,4 +1,4 @@
-"""Write the scene a simulate job runs: source scene + the profile's mesh/sensor overrides."""
+"""Write the scene a simulate job runs: source scene + the preset's mesh/sensor overrides."""
 
 import sys
 from pathlib import Path

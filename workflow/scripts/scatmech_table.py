@@ -38,10 +38,10 @@ def shadowing_rows(results):
     return pd.DataFrame(rows)
 
 
-def markdown(table, shadow, results, profile, settings):
+def markdown(table, shadow, results, preset, settings):
     tol = scm.TOLERANCES
     lines = [
-        f"# SCATMECH comparison (profile `{profile}`)",
+        f"# SCATMECH comparison (preset `{preset}`)",
         "",
         "Single-scattering channel of the simulator vs NIST SCATMECH (pySCATMECH "
         f"{results[0]['scatmech'].get('pyscatmech')}), `Shadowed_Facet_BRDF_Model` with Gaussian slopes "
@@ -168,6 +168,6 @@ if "snakemake" in globals():
             table.to_csv(tmp, index=False)
         with wfcommon.atomic_output(sm.output.shadowing_csv) as tmp:
             shadow.to_csv(tmp, index=False)
-        wfcommon.write_text_atomic(sm.output.md, markdown(table, shadow, results, sm.params.profile, dict(sm.params.settings)))
+        wfcommon.write_text_atomic(sm.output.md, markdown(table, shadow, results, sm.params.preset, dict(sm.params.settings)))
         shadowing_figure(shadow, sm.output.shadowing_png)
         print(table.to_string(), file=log)

@@ -1,7 +1,7 @@
 """What the planner's exact skips save on one campaign scene (issue: simulate only what is needed).
 
 Two in-process runs, one worker, the same seed and photon count, on the campaign's own scene
-file (profile mesh and sensor): with the plan (exact skips taken) and with every exact skip
+file (preset mesh and sensor): with the plan (exact skips taken) and with every exact skip
 off (all wavelengths traced, Mueller matrices accumulated, the lower sensor kept).  The time
 compared is the photon tracing time (``timing.photon_trace_s``: Embree build and mesh
 excluded, they are the same in both); medians of ``repeats`` alternating pairs.

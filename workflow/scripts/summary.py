@@ -288,8 +288,8 @@ def status_counts(angle_df):
             "entries": int(len(angle_df)), "answered": int(both.sum())}
 
 
-def markdown(angle_df, verdict_df, trend_df, counts, profile, headline, thresholds, cells, targets):
-    L = [f"# Does ignoring polarisation matter? (profile `{profile}`, lobe threshold {100 * headline:g} %)", "",
+def markdown(angle_df, verdict_df, trend_df, counts, preset, headline, thresholds, cells, targets):
+    L = [f"# Does ignoring polarisation matter? (preset `{preset}`, lobe threshold {100 * headline:g} %)", "",
          f"Every number is a max over the lobe cells with its simultaneous 95 % interval [low, high] in %, "
          "from the independent batches of the entry's chunks (docs/statistics.md). Analysis cells: "
          f"{cells.get('dtheta_deg', 5):g}° bands in θ_o × sectors of the same arc in φ_o; bands narrower than "
@@ -451,7 +451,7 @@ if "snakemake" in globals():
         verdict_df.to_csv(sm.output.verdict, index=False, float_format="%.6g")
         trend_df.to_csv(sm.output.trends, index=False, float_format="%.6g")
         wfcommon.write_text_atomic(sm.output.counts, json.dumps(counts, indent=1))
-        wfcommon.write_text_atomic(sm.output.md, markdown(angle_df, verdict_df, trend_df, counts, sm.params.profile, headline,
+        wfcommon.write_text_atomic(sm.output.md, markdown(angle_df, verdict_df, trend_df, counts, sm.params.preset, headline,
                                                           thresholds, sm.params.cells, sm.params.targets))
         figure_verdict(verdict_df, headline, sm.output.figure)
         figure_thresholds(stats, [float(f) for f in sm.params.curve_thresholds], sm.output.thresholds)

@@ -1,12 +1,12 @@
 """Helpers shared by the Snakefile and the workflow scripts (plain Python, no Snakemake).
 
 * :func:`chunk_seed` - the seed of one simulate job, derived deterministically from
-  (scene, theta, chunk) only, so a job's result never depends on the profile's other
+  (scene, theta, chunk) only, so a job's result never depends on the preset's other
   settings, on the order jobs run in, or on the machine.
 * :func:`theta_degrees` - the theta wildcard: ``60`` (degrees) or ``0.5rad`` (radians, as
   in the Heitz tables).
 * :func:`derive_scene` - the scene file a job actually runs: the source scene with the
-  profile's mesh / sensor overrides applied, validated by :mod:`simcore.scene`.
+  preset's mesh / sensor overrides applied, validated by :mod:`simcore.scene`.
 * :func:`heitz_entries` - the rows of ``reference_data/heitz_energy_tables.csv`` grouped into
   (surface, alpha, theta) entries with the scene that simulates each.
 """
@@ -70,7 +70,7 @@ def read_scene_yaml(path) -> dict:
 
 
 def mesh_variant_settings(variant: str, mesh_cfg: dict) -> dict:
-    """``campaign`` -> the profile's mesh section; ``f0.5`` -> factor 0.5 of the scene default."""
+    """``campaign`` -> the preset's mesh section; ``f0.5`` -> factor 0.5 of the scene default."""
     if variant == "campaign":
         return {"resolution": mesh_cfg.get("resolution"), "factor": float(mesh_cfg.get("factor", 1.0))}
     if variant.startswith("f"):
