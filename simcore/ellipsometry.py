@@ -165,7 +165,7 @@ def run_sandpaper(spec, instrument: Instrument, photons: int, seed: int, *, mesh
     """
     meshes = max(1, int(meshes))
     share = [photons // meshes + (1 if i < photons % meshes else 0) for i in range(meshes)]
-    setup = gold_setup(instrument.theta_in_deg, instrument.wavelength_nm, metal, max_interactions)
+    setup = gold_setup(instrument.theta_deg, instrument.wavelength_nm, metal, max_interactions)
     raws, per_mesh = [], []
     mesh_s = 0.0
     for i in range(meshes):
@@ -196,7 +196,7 @@ def run_scene_ellipsometer(scene, instrument: Instrument, photons: int, seed: in
     if instrument.wavelength_nm not in scene.wavelengths_nm:
         raise ValueError(f"scene {scene.name}: wavelengths_nm {list(scene.wavelengths_nm)} lack the instrument's {instrument.wavelength_nm:g} nm")
     scene = scene.with_overrides(wavelengths_nm=(float(instrument.wavelength_nm),))
-    opts = RunOptions(theta_deg=instrument.theta_in_deg, photons=int(photons), seed=int(seed), mueller=True,
+    opts = RunOptions(theta_deg=instrument.theta_deg, photons=int(photons), seed=int(seed), mueller=True,
                       polarisation="both", workers=workers, max_interactions=max_interactions)
     opts.validate()
     plan = make_plan(scene, opts.polarisation, opts.mueller, False)
@@ -227,6 +227,6 @@ def save_measurement(meas: Measurement, path):
 def load_measurement(path) -> Measurement:
     z = np.load(path, allow_pickle=False)
     d = json.loads(str(z["instrument"]))
-    ins = Instrument(theta_in_deg=d["theta_in_deg"], exit_deg=tuple(d["exit_deg"]), acceptance_deg=tuple(d["acceptance_deg"]),
+    ins = Instrument(theta_deg=d["theta_deg"], exit_deg=tuple(d["exit_deg"]), acceptance_deg=tuple(d["acceptance_deg"]),
                      wavelength_nm=d["wavelength_nm"], inputs=tuple(d["inputs"]), analyser_deg=tuple(d["analyser_deg"]))
     return Measurement(instrument=ins, flux=z["flux"], counts=z["counts"], n_hit=int(z["n_hit"]), batch_flux=z["batch_flux"])

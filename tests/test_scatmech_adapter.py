@@ -22,8 +22,8 @@ def omega(theta_deg, phi_deg):
     return np.stack(np.broadcast_arrays(np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)), -1)
 
 
-def d_incident(theta_i_deg):
-    t = np.radians(theta_i_deg)
+def d_incident(theta_deg):
+    t = np.radians(theta_deg)
     return np.array([np.sin(t), 0.0, -np.cos(t)])
 
 

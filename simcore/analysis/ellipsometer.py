@@ -130,7 +130,7 @@ def aop_difference(a, b):
 class Instrument:
     """Arm angles, acceptance cones and wavelength of one ellipsometer configuration."""
 
-    theta_in_deg: float
+    theta_deg: float
     exit_deg: tuple  # signed exit angles in the plane of incidence (> 0: specular side)
     acceptance_deg: tuple = (2.5,)  # detector acceptance half-angles evaluated on one run
     wavelength_nm: float = 670.0
@@ -140,8 +140,8 @@ class Instrument:
     def __post_init__(self):
         object.__setattr__(self, "exit_deg", tuple(float(e) for e in np.atleast_1d(self.exit_deg)))
         object.__setattr__(self, "acceptance_deg", tuple(float(a) for a in np.atleast_1d(self.acceptance_deg)))
-        if not 0.0 <= self.theta_in_deg < 90.0:
-            raise ValueError(f"ellipsometer.theta_in_deg: {self.theta_in_deg!r} (allowed: [0, 90))")
+        if not 0.0 <= self.theta_deg < 90.0:
+            raise ValueError(f"ellipsometer.theta_deg: {self.theta_deg!r} (allowed: [0, 90))")
         for a in self.acceptance_deg:
             if not 0.0 < a <= 30.0:
                 raise ValueError(f"ellipsometer.acceptance_deg: {a!r} (allowed: (0, 30])")
@@ -154,13 +154,13 @@ class Instrument:
             raise ValueError(f"ellipsometer.inputs: {unknown[0]!r} (allowed: {', '.join(INPUT_STATES)})")
 
     @classmethod
-    def around_specular(cls, theta_in_deg, half_range_deg=20.0, step_deg=2.0, acceptance_deg=(2.5,), max_exit_deg=85.0, **kw):
+    def around_specular(cls, theta_deg, half_range_deg=20.0, step_deg=2.0, acceptance_deg=(2.5,), max_exit_deg=85.0, **kw):
         """Exit angles ``theta_in + k step`` within ``+-half_range`` of the specular direction."""
         n = int(round(half_range_deg / step_deg))
         amax = max(np.atleast_1d(acceptance_deg))
-        ex = [theta_in_deg + k * step_deg for k in range(-n, n + 1)]
+        ex = [theta_deg + k * step_deg for k in range(-n, n + 1)]
         ex = [e for e in ex if abs(e) <= min(max_exit_deg, 89.0 - amax)]
-        return cls(theta_in_deg=float(theta_in_deg), exit_deg=tuple(ex), acceptance_deg=tuple(np.atleast_1d(acceptance_deg)), **kw)
+        return cls(theta_deg=float(theta_deg), exit_deg=tuple(ex), acceptance_deg=tuple(np.atleast_1d(acceptance_deg)), **kw)
 
     def directions(self) -> np.ndarray:
         """Unit exit directions ``(n_det, 3)``: ``(sin t, 0, cos t)`` for signed ``t``."""
@@ -177,7 +177,7 @@ class Instrument:
         return np.stack([INPUT_STATES[i] for i in self.inputs], axis=1)
 
     def to_dict(self) -> dict:
-        return {"theta_in_deg": self.theta_in_deg, "exit_deg": list(self.exit_deg), "acceptance_deg": list(self.acceptance_deg),
+        return {"theta_deg": self.theta_deg, "exit_deg": list(self.exit_deg), "acceptance_deg": list(self.acceptance_deg),
                 "wavelength_nm": self.wavelength_nm, "inputs": list(self.inputs), "analyser_deg": list(self.analyser_deg),
                 "frame": "psps in the plane of incidence: e_x = s = +y, e_y = p = k x s; angles from s towards p",
                 "s3_convention": "SCATMECH: s3 > 0 (lcp) when the field turns from s to p"}
@@ -335,7 +335,7 @@ class Measurement:
                 for j, ex in enumerate(ins.exit_deg):
                     for i, name in enumerate(ins.inputs):
                         rd = q["readings"][j, i]
-                        row = {"surface": surface, "theta_in_deg": ins.theta_in_deg, "wavelength_nm": ins.wavelength_nm,
+                        row = {"surface": surface, "theta_in_deg": ins.theta_deg, "wavelength_nm": ins.wavelength_nm,
                                "acceptance_deg": acc, "order": order, "exit_deg": ex, "input": name,
                                "I0": rd[0], "I45": rd[1], "I90": rd[2], "I135": rd[3],
                                "s0": q["s0"][j, i], "s1": q["s1"][j, i], "s2": q["s2"][j, i],

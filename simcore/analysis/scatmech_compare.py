@@ -108,7 +108,7 @@ class ScatmechCase:
     name: str
     n_complex: complex
     alpha: float
-    theta_i_deg: float
+    theta_deg: float
     wavelength_nm: float
     material: str = ""
 
@@ -172,7 +172,7 @@ def reference_mueller_image(case: ScatmechCase, resolution: int, n_sub: int = 3,
     theta, phi = _angles(w)
     out = np.zeros(inside.shape + (4, 4))
     sel = inside & (theta < 90.0)
-    out[sel] = facet_mueller_brdf(case.n_complex, case.alpha, case.theta_i_deg, theta[sel], phi[sel],
+    out[sel] = facet_mueller_brdf(case.n_complex, case.alpha, case.theta_deg, theta[sel], phi[sel],
                                   case.wavelength_nm, shadowed=shadowed, frame=frame, shadow=shadow)
     return out.mean(axis=(2, 3))
 
@@ -182,7 +182,7 @@ def analytic_mueller_image(case: ScatmechCase, resolution: int, n_sub: int = 3, 
     pixel-averaged like :func:`reference_mueller_image`."""
     w, inside = pixel_subsamples(resolution, n_sub)
     w = np.where(inside[..., None], w, np.array([0.0, 0.0, 1.0]))
-    d_in = microfacet.incident_directions(case.theta_i_deg)
+    d_in = microfacet.incident_directions(case.theta_deg)
     m = microfacet.mueller_brdf_directions(np.broadcast_to(d_in, w.shape), w, case.n_complex, case.alpha, g2=g2)
     m = np.where(inside[..., None, None], m, 0.0)
     return m.mean(axis=(2, 3))
@@ -391,7 +391,7 @@ def mesh_unshadowed_image(scene, case: ScatmechCase, resolution: int, n_azimuth:
     half = 0.5 * stack.size * start_fraction
     sel = (np.abs(centre[:, 0]) < half) & (np.abs(centre[:, 1]) < half)
     n = itf.face_normals[sel]
-    t = math.radians(case.theta_i_deg)
+    t = math.radians(case.theta_deg)
     r = int(resolution)
     img = np.zeros(r * r)
     rng = np.random.default_rng(seed)
@@ -572,7 +572,7 @@ def _group_runs(case: ScatmechCase, runs, scenes, b: int) -> _RunGroups:
     summaries = [s for s, _ in loaded]
     res = summaries[0]["sensor"]["resolution"]
     for s in summaries:
-        if s["sensor"]["resolution"] != res or abs(s["theta_deg"] - case.theta_i_deg) > 1e-9:
+        if s["sensor"]["resolution"] != res or abs(s["theta_deg"] - case.theta_deg) > 1e-9:
             raise ValueError("runs differ in sensor resolution or incidence angle")
     keys = [(_mesh_key(s), s["seed"]) for s in summaries]
     if len(set(keys)) != len(keys):
@@ -672,7 +672,7 @@ def table_row(result: dict) -> dict:
     m = result["single_vs_scatmech"]
     row = {
         "case": c["name"], "material": c["material"], "n": c["n"], "k": c["k"], "alpha": c["alpha"],
-        "theta_i_deg": c["theta_i_deg"], "wavelength_nm": c["wavelength_nm"],
+        "theta_i_deg": c["theta_deg"], "wavelength_nm": c["wavelength_nm"],
         "photons_per_run": result["runs"][0]["photons"], "runs": len(result["runs"]), "meshes": result["n_meshes"],
         "grid": result["grid"]["resolution"], "lobe_pixels": m["n_pixels"],
     }

@@ -216,9 +216,9 @@ def _g2(model):
 
 
 # ----------------------------------------------------------------------------- directions
-def incident_directions(theta_i_deg):
+def incident_directions(theta_deg):
     """Propagation directions ``d_i = (sin t_i, 0, -cos t_i)`` (vectorised :func:`simcore.frames.incident_direction`)."""
-    t = np.radians(np.asarray(theta_i_deg, dtype=float))
+    t = np.radians(np.asarray(theta_deg, dtype=float))
     return np.stack([np.sin(t), np.zeros_like(t), -np.cos(t)], axis=-1)
 
 
@@ -274,7 +274,7 @@ def mueller_brdf_directions(d_in, w_out, eta, alpha_x, alpha_y=None, e_in=None, 
     return m * np.asarray(scale)[..., None, None]
 
 
-def single_scatter_mueller_brdf(theta_i_deg, theta_o_deg, phi_o_deg, eta, alpha_x, alpha_y=None, frame="xy", g2="height_correlated"):
+def single_scatter_mueller_brdf(theta_deg, theta_o_deg, phi_o_deg, eta, alpha_x, alpha_y=None, frame="xy", g2="height_correlated"):
     """Single-scattering Mueller-matrix BRDF (..., 4, 4) per steradian, for reflection.
 
     Angles in degrees, broadcast together (and with ``eta``, ``alpha_x``, ``alpha_y``);
@@ -282,16 +282,16 @@ def single_scatter_mueller_brdf(theta_i_deg, theta_o_deg, phi_o_deg, eta, alpha_
     (columns) and the exit direction (rows); ``g2`` = ``"height_correlated"`` (default) or
     ``"separable"``.  See :func:`mueller_brdf_directions` for the formula.
     """
-    ti, to, po = np.broadcast_arrays(*(np.asarray(v, float) for v in (theta_i_deg, theta_o_deg, phi_o_deg)))
+    ti, to, po = np.broadcast_arrays(*(np.asarray(v, float) for v in (theta_deg, theta_o_deg, phi_o_deg)))
     d_in = incident_directions(ti)
     w_out = exit_directions(to, po)
     return mueller_brdf_directions(d_in, w_out, eta, alpha_x, alpha_y,
                                    e_in=frame_axis(d_in, frame), e_out=frame_axis(w_out, frame), g2=g2)
 
 
-def single_scatter_brdf(theta_i_deg, theta_o_deg, phi_o_deg, eta, alpha_x, alpha_y=None, g2="height_correlated"):
+def single_scatter_brdf(theta_deg, theta_o_deg, phi_o_deg, eta, alpha_x, alpha_y=None, g2="height_correlated"):
     """Scalar single-scattering BRDF ``F_unpol(cos t_d) D(h) G2 / (4 cos t_i cos t_o)`` ([W07] eq. 20)."""
-    ti, to, po = np.broadcast_arrays(*(np.asarray(v, float) for v in (theta_i_deg, theta_o_deg, phi_o_deg)))
+    ti, to, po = np.broadcast_arrays(*(np.asarray(v, float) for v in (theta_deg, theta_o_deg, phi_o_deg)))
     wi = -incident_directions(ti)
     wo = exit_directions(to, po)
     ci, co = wi[..., 2], wo[..., 2]
@@ -339,12 +339,12 @@ def btdf_directions(d_in, w_out, eta, alpha_x, alpha_y=None, g2="height_correlat
     return np.where(valid, f / np.where(valid & (denom > 0), denom, 1.0), 0.0)
 
 
-def single_scatter_btdf(theta_i_deg, theta_o_deg, phi_o_deg, eta, alpha_x, alpha_y=None, g2="height_correlated"):
+def single_scatter_btdf(theta_deg, theta_o_deg, phi_o_deg, eta, alpha_x, alpha_y=None, g2="height_correlated"):
     """Scalar BTDF per steradian; ``theta_o_deg`` is measured from the *downward* normal.
 
     See :func:`btdf_directions` ([W07] eq. 21, flux transmittance ``1 - F``).
     """
-    ti, to, po = np.broadcast_arrays(*(np.asarray(v, float) for v in (theta_i_deg, theta_o_deg, phi_o_deg)))
+    ti, to, po = np.broadcast_arrays(*(np.asarray(v, float) for v in (theta_deg, theta_o_deg, phi_o_deg)))
     return btdf_directions(incident_directions(ti), exit_directions(to, po, down=True), eta, alpha_x, alpha_y, g2=g2)
 
 
@@ -356,7 +356,7 @@ def _gauss_legendre(n, a, b):
     return (0.5 * (a + b))[..., None] + half[..., None] * x, half[..., None] * w
 
 
-def directional_albedo(theta_i_deg, eta, alpha_x, alpha_y=None, kind="reflect", g2="height_correlated",
+def directional_albedo(theta_deg, eta, alpha_x, alpha_y=None, kind="reflect", g2="height_correlated",
                        n_r=96, n_psi=256, phi_i_deg=0.0):
     """Single-scattering energy fraction ``integral f |cos t_o| dw_o`` by deterministic quadrature.
 
@@ -383,11 +383,11 @@ def directional_albedo(theta_i_deg, eta, alpha_x, alpha_y=None, kind="reflect", 
     the smooth periodic integrand).  Converges to < 1e-6 for ``alpha`` in [0.05, 1.5] and
     ``theta_i`` up to 1.5 rad with the defaults (see tests).
 
-    ``theta_i_deg`` scalar; ``phi_i_deg`` rotates the incidence plane (anisotropic surfaces;
+    ``theta_deg`` scalar; ``phi_i_deg`` rotates the incidence plane (anisotropic surfaces;
     the incident propagation direction is ``(sin t cos p, sin t sin p, -cos t)``).
     """
     ax, ay = (float(v) for v in _alphas(alpha_x, alpha_y))
-    t, p = math.radians(float(theta_i_deg)), math.radians(float(phi_i_deg))
+    t, p = math.radians(float(theta_deg)), math.radians(float(phi_i_deg))
     wi = np.array([-math.sin(t) * math.cos(p), -math.sin(t) * math.sin(p), math.cos(t)])
     if wi[2] <= 0.0:
         return 0.0
@@ -432,7 +432,7 @@ def directional_albedo(theta_i_deg, eta, alpha_x, alpha_y=None, kind="reflect", 
 
 
 # ----------------------------------------------------------------------------- sensor images
-def sensor_mueller_image(theta_i_deg, eta, alpha_x, alpha_y=None, resolution=64, n_sub=4, frame="xy",
+def sensor_mueller_image(theta_deg, eta, alpha_x, alpha_y=None, resolution=64, n_sub=4, frame="xy",
                          g2="height_correlated"):
     """Pixel-averaged Mueller BRDF on the upper sensor layout of :mod:`simcore.sensor`.
 
@@ -454,7 +454,7 @@ def sensor_mueller_image(theta_i_deg, eta, alpha_x, alpha_y=None, resolution=64,
     z = np.sqrt(np.clip(1.0 - rho2, 0.0, 1.0))
     w = np.stack([x, y, z], axis=-1)
     w = np.where(inside[..., None], w, np.array([0.0, 0.0, 1.0]))
-    d_in = incident_directions(theta_i_deg)
+    d_in = incident_directions(theta_deg)
     m = mueller_brdf_directions(np.broadcast_to(d_in, w.shape), w, eta,
                                 alpha_x, alpha_y, e_in=np.broadcast_to(frame_axis(d_in, frame), w.shape),
                                 e_out=frame_axis(w, frame), g2=g2)

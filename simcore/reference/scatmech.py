@@ -204,9 +204,9 @@ def _facet_model(n_complex, alpha, wavelength_nm, shadowed, shadow):
     return model
 
 
-def _broadcast_angles(theta_i_deg, theta_o_deg, phi_o_deg):
+def _broadcast_angles(theta_deg, theta_o_deg, phi_o_deg):
     ti, to, po = np.broadcast_arrays(
-        np.asarray(theta_i_deg, float), np.asarray(theta_o_deg, float), np.asarray(phi_o_deg, float)
+        np.asarray(theta_deg, float), np.asarray(theta_o_deg, float), np.asarray(phi_o_deg, float)
     )
     if not (np.all(np.isfinite(ti)) and np.all(np.isfinite(to)) and np.all(np.isfinite(po))):
         raise ValueError("angles must be finite")
@@ -216,7 +216,7 @@ def _broadcast_angles(theta_i_deg, theta_o_deg, phi_o_deg):
 def facet_mueller_brdf(
     n_complex,
     alpha,
-    theta_i_deg,
+    theta_deg,
     theta_o_deg,
     phi_o_deg,
     wavelength_nm,
@@ -241,7 +241,7 @@ def facet_mueller_brdf(
     """
     if frame not in _FRAMES:
         raise ValueError(f"frame must be one of {_FRAMES}, got {frame!r}")
-    ti, to, po = _broadcast_angles(theta_i_deg, theta_o_deg, phi_o_deg)
+    ti, to, po = _broadcast_angles(theta_deg, theta_o_deg, phi_o_deg)
     model = _facet_model(n_complex, alpha, wavelength_nm, shadowed, shadow)
     out = np.zeros(ti.shape + (4, 4))
     deg = math.pi / 180.0
@@ -255,7 +255,7 @@ def facet_mueller_brdf(
 def facet_jones_brdf(
     n_complex,
     alpha,
-    theta_i_deg,
+    theta_deg,
     theta_o_deg,
     phi_o_deg,
     wavelength_nm,
@@ -270,7 +270,7 @@ def facet_jones_brdf(
     """
     if frame not in _FRAMES:
         raise ValueError(f"frame must be one of {_FRAMES}, got {frame!r}")
-    ti, to, po = _broadcast_angles(theta_i_deg, theta_o_deg, phi_o_deg)
+    ti, to, po = _broadcast_angles(theta_deg, theta_o_deg, phi_o_deg)
     model = _facet_model(n_complex, alpha, wavelength_nm, shadowed, shadow)
     out = np.zeros(ti.shape + (2, 2), complex)
     deg = math.pi / 180.0

@@ -61,7 +61,7 @@ def make_figure(images: dict, result: dict, out_path):
     s3 = result["s3"]
     fig.suptitle(
         f"{case['name']}: {case['material']} n = {case['n']:.4g} + {case['k']:.4g}i, {case['wavelength_nm']:g} nm, "
-        f"alpha = {case['alpha']:g}, theta_i = {case['theta_i_deg']:g} deg, unpolarised input\n"
+        f"alpha = {case['alpha']:g}, theta_i = {case['theta_deg']:g} deg, unpolarised input\n"
         f"single vs SCATMECH over the lobe: rel. L2(s0) = {m['rel_l2_s0']['value']:.3f} +- {m['rel_l2_s0']['se']:.3f}, "
         f"RMS s1/s0 = {m['rms_s1']['value']:.4f}, RMS s2/s0 = {m['rms_s2']['value']:.4f}, "
         f"RMS DOLP = {m['rms_dolp']['value']:.4f};  all orders: odd part of s3/s0 = "

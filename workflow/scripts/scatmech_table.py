@@ -29,7 +29,7 @@ def shadowing_rows(results):
     rows = []
     for res in results:
         for row in res["shadowing"]:
-            out = {"case": res["case"]["name"], "theta_i_deg": res["case"]["theta_i_deg"],
+            out = {"case": res["case"]["name"], "theta_i_deg": res["case"]["theta_deg"],
                    "reference": res.get("shadowing_reference", ""), **row}
             for model in ("scatmech_smith", "smith_height_correlated", "smith_separable"):
                 if model in row:
