@@ -3,7 +3,7 @@
 :func:`simulate` is the one entry point: it builds the scene's layer stack, traces the photons
 (:func:`trace_photons`) and returns the summary, the BRDF images and the batch sums; it writes no
 file (``simcore run`` is :func:`simcore.run.run_scene`: the pilot, :func:`simulate` and the
-output files).  The ellipsometer runner (:mod:`simcore.ellipsometry`) and the SCATMECH
+output files).  The ellipsometer runner (:mod:`simcore.ellipsometry.runner`) and the SCATMECH
 comparison (:mod:`simcore.analysis.scatmech_compare`) use the same building blocks
 (:func:`heightfield_specs`, :func:`trace_setup`, :func:`trace_photons`).
 

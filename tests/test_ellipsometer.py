@@ -1,10 +1,10 @@
-"""The virtual ellipsometer (simcore.analysis.ellipsometer, simcore.ellipsometry; paper §4.4)."""
+"""The virtual ellipsometer (simcore.ellipsometry: the instrument and the runner; paper §4.4)."""
 
 import numpy as np
 import pytest
 import trimesh
 
-from simcore.analysis.ellipsometer import (
+from simcore.ellipsometry.instrument import (
     INPUT_STATES,
     Instrument,
     analyser_readings,

@@ -5,9 +5,9 @@
 #
 # Surfaces: the procedural gold-coated P1200 sandpaper (configs/sandpaper/p1200.yaml,
 # simcore/surfaces/sandpaper.py) and a Beckmann gold surface (configs/scenes/ellipsometry_gold_a0.3.yaml).
-# Per surface and incidence angle (30, 45, 60 deg) ONE Mueller simulation (simcore/ellipsometry.py)
+# Per surface and incidence angle (30, 45, 60 deg) ONE Mueller simulation (simcore/ellipsometry/runner.py)
 # serves all six canonical inputs; exit photons are binned into detector cones in the plane of
-# incidence around the specular direction (simcore/analysis/ellipsometer.py), the analyser is read
+# incidence around the specular direction (simcore/ellipsometry/instrument.py), the analyser is read
 # at 0/45/90/135 deg, and AOP/DOLP are plotted like the paper's Figs. 7-9.  Outputs under
 # {OUT}/ellipsometry/: <surface>/theta<t>/{measurement.npz, table.csv, summary.json},
 # figure_<surface>_theta<t>.png, sandpaper_mesh.png (like Fig. 6(b)), overview.png,

@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from simcore.analysis.ellipsometer import INPUT_LABELS, INPUT_STATES, aop_branch, read_measured_csv  # noqa: E402
+from simcore.ellipsometry.instrument import INPUT_LABELS, INPUT_STATES, aop_branch, read_measured_csv  # noqa: E402
 
 SURFACE_TITLES = {
     "sandpaper_p1200": "procedural gold-coated P1200 sandpaper",

@@ -3,7 +3,7 @@
 Sandpaper: ``meshes`` realisations of configs/sandpaper/<name>.yaml (seeds seed, seed+1, ...),
 one batch each; Beckmann gold: the scene's mesh in ``batches`` batches.  Writes the detector sums
 (``measurement.npz``, see simcore.ellipsometry.save_measurement), the long AOP/DOLP table
-(``table.csv``, simcore.analysis.ellipsometer.Measurement.table) and ``summary.json`` (counters,
+(``table.csv``, simcore.ellipsometry.instrument.Measurement.table) and ``summary.json`` (counters,
 leak diagnostics, energy split, instrument, timings).
 """
 
@@ -14,7 +14,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
-from simcore.analysis.ellipsometer import Instrument  # noqa: E402
+from simcore.ellipsometry.instrument import Instrument  # noqa: E402
 from simcore.ellipsometry import run_sandpaper, run_scene_ellipsometer, save_measurement  # noqa: E402
 from simcore.run import package_versions, write_json  # noqa: E402
 from simcore.scene import load_scene  # noqa: E402

@@ -7,7 +7,7 @@
   detector acceptance, a description of the curves computed from these numbers, and either the
   agreement with the user's measured data or the statement that no measured data ships.
 * ``agreement.csv``: per (surface, incidence, input, acceptance) agreement metrics
-  (simcore.analysis.ellipsometer.compare); only a header when no measured data was supplied.
+  (simcore.ellipsometry.instrument.compare); only a header when no measured data was supplied.
 """
 
 import json
@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from simcore.analysis.ellipsometer import INPUT_LABELS, aop_branch, compare, read_measured_csv  # noqa: E402
+from simcore.ellipsometry.instrument import INPUT_LABELS, aop_branch, compare, read_measured_csv  # noqa: E402
 
 TITLES = {"sandpaper_p1200": "sandpaper (P1200, gold)", "gold_a0.3": "Beckmann gold, α = 0.3"}
 AGREEMENT_COLUMNS = ["surface", "theta_in_deg", "input", "acceptance_deg", "n", "aop_rms_deg", "aop_mean_deg",
@@ -93,7 +93,7 @@ def fmt(v, se=None, nd=3):
 
 def flat_gold(theta_deg, wavelength_nm=670.0):
     """AOP/DOLP of each input after specular reflection off flat gold (Fresnel, psps frame)."""
-    from simcore.analysis.ellipsometer import INPUT_STATES, aop_deg, dolp
+    from simcore.ellipsometry.instrument import INPUT_STATES, aop_deg, dolp
     from simcore.materials import metal_index
     from simcore.optics.mueller import fresnel_mueller_matrix, mueller_reflect
 
@@ -201,7 +201,7 @@ def acceptance_sensitivity(t, surfaces, thetas, accs):
 def note(t, summaries, mesh, surfaces, thetas, settings, preset, measured_path, agreement):
     acc = float(settings["acceptance_deg"][0])
     out = ["# Virtual ellipsometry: procedural sandpaper vs Beckmann gold", ""]
-    out.append(f"Preset `{preset}`. Instrument (simcore/analysis/ellipsometer.py): {settings['wavelength_nm']:g} nm; six inputs "
+    out.append(f"Preset `{preset}`. Instrument (simcore/ellipsometry/instrument.py): {settings['wavelength_nm']:g} nm; six inputs "
                "(linear 0°, 45°, 90°, 135°, left circular s3 = +1, right circular s3 = −1, in the incident beam's psps frame, "
                "0° = s); analyser at 0°, 45°, 90°, 135° (from s towards p) in the exit beam's psps frame; exit angles in the "
                f"plane of incidence from θ_i − {settings['exit_half_range_deg']:g}° to θ_i + {settings['exit_half_range_deg']:g}° in "

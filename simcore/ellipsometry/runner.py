@@ -1,4 +1,4 @@
-"""Virtual-ellipsometer runs (paper §4.3-4.4): one Mueller simulation per incidence angle.
+"""The ellipsometer runner: virtual-ellipsometer runs (paper §4.3-4.4): one Mueller simulation per incidence angle.
 
 Two surfaces are supported:
 
@@ -8,7 +8,7 @@ Two surfaces are supported:
   scene's own heightfield stack and the :class:`~simcore.tracer.TraceSetup` that
   ``simcore run --mueller`` would use (:func:`run_scene_ellipsometer`).
 
-Detector binning.  The detector cones of :class:`~simcore.analysis.ellipsometer.Instrument` are
+Detector binning.  The detector cones of :class:`~simcore.ellipsometry.instrument.Instrument` are
 a few degrees wide, finer than a hemisphere sensor can resolve at a sane memory cost, so exit
 photons are binned into them directly: :class:`EllipsometerDetector` is added to the run's
 ``TraceSetup.exit_detectors``; the tracer calls it with every chunk's upward exits (sensor
@@ -31,13 +31,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .analysis.ellipsometer import Instrument, Measurement, bin_photons, measurement_from_sums
-from .engine import CHUNK_PHOTONS, RunOptions, check_counters, heightfield_specs, trace_photons, trace_setup
-from .materials import metal_index
-from .plan import make_plan
-from .surfaces.sandpaper import sandpaper_mesh, surface_stats
-from .surfaces.stack import LayerStack
-from .tracer import COUNTERS, TraceSetup
+from ..engine import CHUNK_PHOTONS, RunOptions, check_counters, heightfield_specs, trace_photons, trace_setup
+from ..materials import metal_index
+from ..plan import make_plan
+from ..surfaces.sandpaper import sandpaper_mesh, surface_stats
+from ..surfaces.stack import LayerStack
+from ..tracer import COUNTERS, TraceSetup
+from .instrument import Instrument, Measurement, bin_photons, measurement_from_sums
 
 DETECTOR_KEY = "ellipsometer"
 COUNT_KEY = "ellipsometer_count"
