@@ -101,7 +101,7 @@ rule scatmech_compare:
     log:
         f"{OUT}/logs/scatmech/compare/{{scmcase}}.log",
     script:
-        "../scripts/scatmech_compare.py"
+        "../scripts/scatmech_case.py"
 
 
 rule scatmech_maps:
