@@ -128,7 +128,7 @@ def trace_setup(scene: Scene, plan: Plan, opts: RunOptions) -> TraceSetup:
         media_index=np.array(media),
         opaque=np.array([not l.material.transmissive for l in scene.layers]),
         pol_columns=plan.pol_columns,
-        nonpol=plan.nonpolarised,
+        nonpol=plan.nonpol,
         random_azimuth=plan.random_azimuth,
         lower_sensor=plan.lower_sensor,
         sensor_resolution=scene.sensor.resolution,

@@ -74,4 +74,4 @@ def apply_pilot(scene, plan: Plan, opts) -> Plan:
         exact=False, error_bound=float(bound))]
     simulated = [s for s in plan.simulated if not s.startswith(("polarised transport", "non-polarised"))]
     simulated.append("non-polarised scalar intensity (polarisation skipped by the pilot)")
-    return replace(plan, polarised=False, nonpolarised=True, skipped=skipped, simulated=simulated, pilot=result)
+    return replace(plan, polarised=False, nonpol=True, skipped=skipped, simulated=simulated, pilot=result)

@@ -41,7 +41,7 @@ class Plan:
     wavelengths_nm: tuple  # every output wavelength, in nm
     traced_channels: int  # wavelength channels traced (1 when no material depends on wavelength)
     polarised: bool  # carry a polarised state (Stokes vector or Mueller matrix)
-    nonpolarised: bool  # carry the non-polarised scalar intensity on the same paths
+    nonpol: bool  # carry the non-polarised scalar intensity on the same paths
     mueller: bool  # the polarised state is a full Mueller matrix (every input state), not a Stokes vector
     lower_sensor: bool  # record the lower (transmission) sensor image
     random_azimuth: bool  # rotate each photon by a random azimuth (isotropic scenes only)
@@ -80,7 +80,7 @@ def make_plan(scene: Scene, polarisation: str | None = None, mueller: bool = Fal
         wavelengths_nm=wl,
         traced_channels=len(wl) if dispersive else 1,
         polarised=mode in ("polarised", "both"),
-        nonpolarised=mode in ("unpolarised", "both"),
+        nonpol=mode in ("unpolarised", "both"),
         mueller=bool(mueller) and mode in ("polarised", "both"),
         lower_sensor=bool(lower) and scene.transmissive_bottom,
         random_azimuth=scene.isotropic,
@@ -98,7 +98,7 @@ def make_plan(scene: Scene, polarisation: str | None = None, mueller: bool = Fal
             skip.append(Skip("Mueller accumulation", "only unpolarised input is asked for (use --mueller for the Mueller-matrix BRDF)"))
     else:
         skip.append(Skip("polarised transport", "only non-polarised results are asked for"))
-    if plan.nonpolarised:
+    if plan.nonpol:
         sim.append("non-polarised scalar intensity on the same paths (paired estimator)" if plan.polarised else "non-polarised scalar intensity")
     else:
         skip.append(Skip("non-polarised intensity", "only polarised results are asked for"))

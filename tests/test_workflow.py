@@ -153,8 +153,8 @@ def test_rebin_averages_inside_pixels_only():
 def test_difference_statistics_on_synthetic_images():
     f_pol = lobe()
     rel = np.array([0.02, 0.04, 0.09])  # known DM per wavelength in the lobe
-    f_non = f_pol * (1 + rel)
-    stats, maps = dif.analyse_images(f_pol, f_non, thresholds=(0.01, 0.05, 0.1))
+    f_nonpol = f_pol * (1 + rel)
+    stats, maps = dif.analyse_images(f_pol, f_nonpol, thresholds=(0.01, 0.05, 0.1))
     sig = maps["mask_0.05"]
     assert sig.any()
     assert np.allclose(maps["dm"][sig], rel)
@@ -169,9 +169,9 @@ def test_difference_on_rim_only_and_thresholds():
     f_pol = lobe(32, 1)
     peak = f_pol.max()
     rim = (f_pol[..., 0] > 0.02 * peak) & (f_pol[..., 0] < 0.08 * peak)
-    f_non = f_pol.copy()
-    f_non[rim] *= 1.2
-    stats, _ = dif.analyse_images(f_pol, f_non, thresholds=(0.01, 0.05, 0.1))
+    f_nonpol = f_pol.copy()
+    f_nonpol[rim] *= 1.2
+    stats, _ = dif.analyse_images(f_pol, f_nonpol, thresholds=(0.01, 0.05, 0.1))
     assert stats["thresholds"]["0.01"]["max_adm"] == pytest.approx(0.2)
     assert stats["thresholds"]["0.1"]["max_adm"] == pytest.approx(0.0)
     assert stats["rim_mean_adm"] > stats["core_mean_adm"] == 0.0
@@ -179,32 +179,32 @@ def test_difference_on_rim_only_and_thresholds():
 
 def test_paired_noise_floor():
     f_pol = lobe(16, 2)
-    f_non = f_pol * 0.9  # true DM 0.1
+    f_nonpol = f_pol * 0.9  # true DM 0.1
     delta = 0.01 * f_pol  # half A and B disagree by +-delta in the paired difference
-    d = f_pol - f_non
+    d = f_pol - f_nonpol
     halves = {"n_hit": np.array([100.0, 100.0]),
               "pol": np.stack([f_pol, f_pol]),
               "nonpol": np.stack([f_pol - (d + delta), f_pol - (d - delta)])}
-    stats, _ = dif.analyse_images(f_pol, f_non, halves)
+    stats, _ = dif.analyse_images(f_pol, f_nonpol, halves)
     h = stats["thresholds"]["0.05"]
     # e = (d_A - d_B) sqrt(N_A N_B) / (N_A + N_B) = 2 delta / 2
     assert h["noise_paired_adm"] == pytest.approx(0.01)
     assert h["noise_unpaired_adm"] == pytest.approx(0.0)
     assert h["significant_adm"] and h["ratio_adm"] == pytest.approx(10.0)
-    same = {"n_hit": halves["n_hit"], "pol": halves["pol"], "nonpol": np.stack([f_non, f_non])}
-    assert dif.analyse_images(f_pol, f_non, same)[0]["thresholds"]["0.05"]["noise_paired_adm"] == 0.0
+    same = {"n_hit": halves["n_hit"], "pol": halves["pol"], "nonpol": np.stack([f_nonpol, f_nonpol])}
+    assert dif.analyse_images(f_pol, f_nonpol, same)[0]["thresholds"]["0.05"]["noise_paired_adm"] == 0.0
 
 
 def test_single_scatter_check():
     f = lobe(16, 2)
     # the check reads the single-scattering pair, not the full images, and only inside the lobe
     # (f_pol >= 1 % of its peak): a 3 % deficit in one wavelength inside, 50 % outside the lobe
-    f_non = f.copy()
-    f_non[..., 1] *= 0.97
+    f_nonpol = f.copy()
+    f_nonpol[..., 1] *= 0.97
     tail = (f[..., 0] > 0) & (f[..., 0] < 0.005 * f[..., 0].max())
     assert tail.any()
-    f_non[tail] *= 0.5
-    stats, _ = dif.analyse_images(f, f * 1.1, single=(f, f_non))
+    f_nonpol[tail] *= 0.5
+    stats, _ = dif.analyse_images(f, f * 1.1, single=(f, f_nonpol))
     assert stats["single_scatter_max_dm"] == pytest.approx(0.03, rel=1e-12)
     same, _ = dif.analyse_images(f, f * 1.1, single=(f, f.copy()))
     assert same["single_scatter_max_dm"] == 0.0

@@ -75,17 +75,17 @@ for n in P["photons"]:
 n_eq = int(P["equal_time_photons"])
 pa, pb, t_pair = halves(scene0, n_eq, 21)
 t_pol = run(scene0, n_eq // 4, 31, polarisation="polarised")["time_s"] * 4
-t_non = run(scene0, n_eq // 4, 41, polarisation="unpolarised")["time_s"] * 4
-n_ind = int(n_eq * t_pair / (t_pol + t_non))  # photons per mode that cost the paired run's time
+t_nonpol = run(scene0, n_eq // 4, 41, polarisation="unpolarised")["time_s"] * 4
+n_ind = int(n_eq * t_pair / (t_pol + t_nonpol))  # photons per mode that cost the paired run's time
 pol_a, pol_b, tp = halves(scene0, n_ind, 51, polarisation="polarised")
-non_a, non_b, tn = halves(scene0, n_ind, 61, polarisation="unpolarised")
+nonpol_a, nonpol_b, tn = halves(scene0, n_ind, 61, polarisation="unpolarised")
 hp = acc.merged_halves(pa, pb, grid)
 _, floor_pair, _ = acc.adm_noise_floor(hp)
 reb = {k: rebin(acc.s0_images(x)[0 if "pol" == k[:3] else 1], grid)[0] for k, x in
-       (("pol_a", pol_a), ("pol_b", pol_b), ("non_a", non_a), ("non_b", non_b))}
+       (("pol_a", pol_a), ("pol_b", pol_b), ("nonpol_a", nonpol_a), ("nonpol_b", nonpol_b))}
 f_pol = 0.5 * (reb["pol_a"] + reb["pol_b"])
 mask = significant_mask(f_pol, HEADLINE, np.all(np.isfinite(f_pol), axis=-1))
-floor_ind = acc.independent_noise_floor(reb["pol_a"], reb["pol_b"], reb["non_a"], reb["non_b"], f_pol, mask)
+floor_ind = acc.independent_noise_floor(reb["pol_a"], reb["pol_b"], reb["nonpol_a"], reb["nonpol_b"], f_pol, mask)
 record(experiment="independent", parameter=n_eq, time_s=t_pair, adm_floor_paired=floor_pair,
        adm_floor_independent=floor_ind, independent_photons_per_mode=n_ind, independent_time_s=tp + tn,
        speedup_paired=(floor_ind / floor_pair) ** 2 if floor_pair > 0 else float("nan"))
