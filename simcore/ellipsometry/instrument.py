@@ -46,7 +46,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..frames import xy_axis
 from ..optics.mueller import frame_rotation, rotate_stokes
+from ..sensor import pixel_directions
 
 ANALYSER_DEG = (0.0, 45.0, 90.0, 135.0)
 
@@ -236,9 +238,6 @@ def mueller_from_sensor(mueller_images, instrument: Instrument) -> np.ndarray:
     rotated from xyxy to the ellipsometer frame.  Coarser than :func:`bin_photons` (the cone edge
     is resolved only to a pixel): use a sensor of >= 512 pixels for acceptances of a few degrees.
     """
-    from ..frames import xy_axis
-    from ..sensor import pixel_directions
-
     img = np.asarray(mueller_images, float)
     r = img.shape[0]
     x, y, inside, cos_t = pixel_directions(r)

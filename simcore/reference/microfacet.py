@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 from ..frames import frame_axis
-from ..optics.fresnel import fresnel_reflectance
+from ..optics.fresnel import fresnel_reflectance, refract
 from ..optics.mueller import (
     fresnel_mueller_matrix,
     frame_rotation,
@@ -420,8 +420,6 @@ def directional_albedo(theta_deg, eta, alpha_x, alpha_y=None, kind="reflect", g2
         fac = 0.5 * (f_s + f_p) * _g2(g2)(wi, wo, ax, ay)
         fac = np.where(wo[..., 2] > 0.0, fac, 0.0)
     else:
-        from ..optics.fresnel import refract
-
         eta_r = float(np.real(eta_c))
         wo, ok = refract(-wi * np.ones_like(h), h, np.full(h.shape[:-1], eta_r))
         f_s, f_p = fresnel_reflectance(cos_d, eta_r)

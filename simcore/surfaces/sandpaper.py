@@ -57,11 +57,14 @@ remainders re-enter at the opposite edge, so the patch tiles the plane with peri
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from dataclasses import asdict, dataclass, field, fields
+from functools import lru_cache
+from itertools import combinations
+from pathlib import Path
 
 import numpy as np
 import trimesh
+import yaml
 
 from .heightfield import HeightfieldSpec, beckmann_heightfield, grid_coordinates, grid_faces
 
@@ -148,9 +151,6 @@ def spec_from_dict(raw: dict) -> SandpaperSpec:
 
 
 def load_spec(path) -> SandpaperSpec:
-    import yaml
-    from pathlib import Path
-
     return spec_from_dict(yaml.safe_load(Path(path).read_text()) or {})
 
 
@@ -218,8 +218,6 @@ def polyhedron_from_halfspaces(normals, offsets, labels=None, tol=1e-9):
 
 @lru_cache(maxsize=64)
 def _triples(m: int) -> np.ndarray:
-    from itertools import combinations
-
     return np.array(list(combinations(range(m), 3)), np.int64).reshape(-1, 3)
 
 
