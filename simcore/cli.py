@@ -7,7 +7,6 @@ exit code 2, before any work starts and without leaving partial output.
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
 from pathlib import Path
@@ -15,6 +14,7 @@ from pathlib import Path
 from .analysis.table import sensor_table
 from .engine import RunOptions
 from .errors import InputError
+from .io import atomic_path
 from .plan import make_plan
 from .run import run_scene
 from .scene import load_scene
@@ -117,12 +117,10 @@ def _dispatch(args) -> int:
         if out.parent and not out.parent.exists():
             raise InputError("--out", f"folder {out.parent} does not exist")
         df = sensor_table(args.dir, args.grid_deg)
-        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
         try:
-            df.to_csv(tmp, index=False)
-            os.replace(tmp, out)
+            with atomic_path(out) as tmp:
+                df.to_csv(tmp, index=False)
         except OSError as exc:
-            tmp.unlink(missing_ok=True)
             raise InputError("--out", f"cannot write {out}: {exc.strerror or exc}", "a writable file path") from None
         print(f"{len(df)} rows -> {out}")
         return 0
