@@ -25,19 +25,23 @@ default-resources:
   mem_mb: 2000
   runtime: 30
   cpus_per_task: 1
-# Many short jobs cost more in queueing than in work: the simulations and the per-entry analysis
-# are grouped, N independent jobs of a kind to one SLURM job run one after the other on one core
-# (the group's runtime request is the sum of its members'). Tables and figures run on the
-# submitting node (`localrule: True` in the rule files), and so do the interval estimates between
-# allocation rounds (they feed the checkpoint `allocate`, which also runs there).
+# Many short jobs cost more in queueing than in work: the small fixed-size simulations (Heitz,
+# SCATMECH, ellipsometry and skip-cost chunks) and the SCATMECH comparisons are grouped, N
+# independent jobs of a kind to one SLURM job run one after the other on one core (the group's
+# runtime request is the sum of its members'). The campaign's rules downstream of the checkpoint
+# `allocate` (simulate_campaign, merge, difference) are NOT grouped: with Snakemake 9 a group job
+# formed before a checkpoint update keeps the stale pre-update copy of a re-evaluated job (input
+# "<TBD>") beside the updated one, and the run then records a wrong input set for it, so that a
+# dry run afterwards wants to redo those merges (seen with 9.27.1 on the smoke preset); the groups
+# also grow past group-components when the DAG is updated (groups of 64 members with sim=8 in that
+# run), which would serialise a whole round on one core. Tables and figures run on the submitting node (`localrule: True` in the rule files),
+# and so do the interval estimates between allocation rounds (they feed the checkpoint
+# `allocate`, which also runs there).
 groups:
-  - simulate_campaign=sim
   - simulate=sim
   - scatmech_simulate=sim
   - ellipsometry_simulate=sim
   - skip_cost=sim
-  - merge=analysis
-  - difference=analysis
   - scatmech_compare=analysis
 group-components:
   - sim=8
