@@ -61,6 +61,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+#: issue 13: raw photons/s of simcore (2 workers) over Mitsuba (2 threads) on sim01 at 65 deg
+TARGET_MITSUBA_RATIO = 0.8
 LLVM_CANDIDATES = tuple(
     path
     for version in (19, 20, 18, 17, 16, 15)
@@ -389,7 +391,7 @@ def _raw_speed_gold(resolution, photons, theta_deg, workers, sensor_resolution, 
     print(f"  Mitsuba photons/s (polarised)     {out['mitsuba_photons_per_s']:12.0f}")
     print(f"  simcore photons/s (paired)        {out['simcore_photons_per_s']:12.0f}   "
           f"({workers} workers, {len(scene.wavelengths_nm)} wavelengths)")
-    print(f"  simcore / Mitsuba photons/s       {out['simcore_photons_per_s'] / out['mitsuba_photons_per_s']:12.2f}   target >= 0.3")
+    print(f"  simcore / Mitsuba photons/s       {out['simcore_photons_per_s'] / out['mitsuba_photons_per_s']:12.2f}   target >= {TARGET_MITSUBA_RATIO:g} (moonshot >= 1)")
     print(f"  albedo pol    simcore / Mitsuba   {out['simcore_albedo']:12.4f} / {out['mitsuba_albedo']:.4f}   "
           f"(mean of its wavelengths / over {WAVELENGTH_RANGE_NM[0]:g}-{WAVELENGTH_RANGE_NM[1]:g} nm)")
     return out
@@ -480,7 +482,7 @@ def mitsuba_comparison(resolution: int, photons: int, theta_deg: float = 65.0, w
     print(f"  Mitsuba photons/s (polarised)     {mi_rate:12.0f}   (excluded: JIT compile {out['mitsuba_compile_s']:.1f} s, "
           f"scene build {out['mitsuba_scene_build_s']:.1f} s)")
     print(f"  simcore photons/s (paired)        {sc_rate:12.0f}   ({workers} workers; excluded: Embree build and kernel loading {start:.1f} s)")
-    print(f"  simcore / Mitsuba photons/s       {out['speed_ratio']:12.2f}   target >= 0.3")
+    print(f"  simcore / Mitsuba photons/s       {out['speed_ratio']:12.2f}   target >= {TARGET_MITSUBA_RATIO:g} (moonshot >= 1)")
     print(f"  ADM noise floor (5 %), simcore    {target:12.4f}   in {t_sc:.2f} s (paired: pol + nonpol in one trace, halves A + B)")
     print(f"  ADM noise floor (5 %), Mitsuba    {out['mitsuba_floor']:12.4f}   in {t_mi:.2f} s (independent pol and nonpol runs, halves A + B)")
     print(f"  time to simcore's floor, simcore  {t_sc:12.2f} s")
