@@ -14,15 +14,15 @@ from .vectors import broadcast_rows
 
 
 @njit(cache=True, inline="always")
-def fresnel_amplitudes_scalar(cos_i, eta):
-    """Born & Wolf amplitudes ``(r_s, r_p, t_s, t_p, cos_t)`` for one ``cos_i`` and complex ``eta``.
-
-    The one implementation of the Fresnel equations in the package (the tracer's kernel
-    calls it directly; :func:`fresnel_amplitudes` broadcasts it over arrays).
+def fresnel_reflection_scalar(cos_i, eta):
+    """The reflection half of :func:`fresnel_amplitudes_scalar`: ``(r_s, r_p, den_s, den_p, cos_t)``
+    with the denominators ``den_s = cos_i + eta cos_t``, ``den_p = eta cos_i + cos_t`` of all four
+    amplitudes (both 0 where the interface is invisible: index matched, or ``eta = 1`` at grazing
+    incidence).  Reflection alone (the tracer's events) needs no transmission amplitudes.
     """
     cos_i = min(max(cos_i, 0.0), 1.0)
     if eta == 1.0:  # index matched: exactly no reflection
-        return 0j, 0j, 1.0 + 0j, 1.0 + 0j, cos_i + 0j
+        return 0j, 0j, 0j, 0j, cos_i + 0j
     sin2_i = 1.0 - cos_i * cos_i
     cos_t = np.sqrt(1.0 - sin2_i / (eta * eta))
     eta_cos_t = eta * cos_t
@@ -30,9 +30,23 @@ def fresnel_amplitudes_scalar(cos_i, eta):
     den_s = cos_i + eta_cos_t
     den_p = eta_cos_i + cos_t
     if den_s == 0.0 or den_p == 0.0:  # eta = 1 at grazing incidence: an invisible interface
-        return 0j, 0j, 1.0 + 0j, 1.0 + 0j, cos_t
-    return ((cos_i - eta_cos_t) / den_s, (eta_cos_i - cos_t) / den_p,
-            2.0 * cos_i / den_s, 2.0 * cos_i / den_p, cos_t)
+        return 0j, 0j, 0j, 0j, cos_t
+    return (cos_i - eta_cos_t) / den_s, (eta_cos_i - cos_t) / den_p, den_s, den_p, cos_t
+
+
+@njit(cache=True, inline="always")
+def fresnel_amplitudes_scalar(cos_i, eta):
+    """Born & Wolf amplitudes ``(r_s, r_p, t_s, t_p, cos_t)`` for one ``cos_i`` and complex ``eta``.
+
+    The one implementation of the Fresnel equations in the package (with
+    :func:`fresnel_reflection_scalar`, its reflection half, which the tracer's kernel calls
+    directly; :func:`fresnel_amplitudes` broadcasts it over arrays).
+    """
+    r_s, r_p, den_s, den_p, cos_t = fresnel_reflection_scalar(cos_i, eta)
+    if den_s == 0.0:  # an invisible interface
+        return r_s, r_p, 1.0 + 0j, 1.0 + 0j, cos_t
+    cos_i = min(max(cos_i, 0.0), 1.0)
+    return r_s, r_p, 2.0 * cos_i / den_s, 2.0 * cos_i / den_p, cos_t
 
 
 @njit(cache=True)

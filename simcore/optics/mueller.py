@@ -12,12 +12,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .fresnel import fresnel_amplitudes_scalar
+from .fresnel import fresnel_reflection_scalar
 from .vectors import broadcast_rows
 from ..kernel_cache import drop_stale
 from . import fresnel as _fresnel
 
-drop_stale(__file__, _fresnel.__file__)  # the kernels below inline fresnel_amplitudes_scalar
+drop_stale(__file__, _fresnel.__file__)  # the kernels below inline fresnel_reflection_scalar
 
 #: Handedness of ``s3``: ``s3 = STOKES_S3_SIGN * 2 Im(E_x E_y*)`` (docs/conventions.md, section 3).
 STOKES_S3_SIGN = -1.0
@@ -26,7 +26,7 @@ STOKES_S3_SIGN = -1.0
 @njit(cache=True, inline="always")
 def mueller_reflect_scalar(cos_i, eta, s3_sign):
     """``(A, B, C, S)`` of reflection for one facet; ``s3_sign`` = :data:`STOKES_S3_SIGN`."""
-    r_s, r_p, _, _, _ = fresnel_amplitudes_scalar(cos_i, eta)
+    r_s, r_p, _, _, _ = fresnel_reflection_scalar(cos_i, eta)
     f_s = min(r_s.real * r_s.real + r_s.imag * r_s.imag, 1.0)
     f_p = min(r_p.real * r_p.real + r_p.imag * r_p.imag, 1.0)
     w = r_s * np.conj(r_p)
