@@ -76,7 +76,7 @@ def library():
         p, u, i = ctypes.c_void_p, ctypes.c_uint, ctypes.c_int
         for name, res, args in (
             ("rtcNewDevice", p, [ctypes.c_char_p]), ("rtcReleaseDevice", None, [p]), ("rtcGetDeviceError", i, [p]),
-            ("rtcNewScene", p, [p]), ("rtcSetSceneFlags", None, [p, i]), ("rtcCommitScene", None, [p]),
+            ("rtcNewScene", p, [p]), ("rtcSetSceneFlags", None, [p, i]), ("rtcSetSceneBuildQuality", None, [p, i]), ("rtcCommitScene", None, [p]),
             ("rtcReleaseScene", None, [p]), ("rtcNewGeometry", p, [p, i]),
             ("rtcSetNewGeometryBuffer", p, [p, i, u, i, ctypes.c_size_t, ctypes.c_size_t]),
             ("rtcCommitGeometry", None, [p]), ("rtcAttachGeometry", u, [p, p]), ("rtcReleaseGeometry", None, [p]),
@@ -93,14 +93,16 @@ class CScene:
     through the C API; :attr:`handle` and :attr:`intersect1` are the addresses the compiled
     cast :func:`intersect_rays` takes.  Released with the object."""
 
-    def __init__(self, meshes):
+    def __init__(self, meshes, flags=RTC_SCENE_FLAG_ROBUST, quality=None):
         lib = self._lib = library()
         self.device = lib.rtcNewDevice(None)
         if not self.device:
             raise EmbreeError("rtcNewDevice failed (no device)")
         self.scene = lib.rtcNewScene(self.device)
         self.check("rtcNewScene")
-        lib.rtcSetSceneFlags(self.scene, RTC_SCENE_FLAG_ROBUST)
+        lib.rtcSetSceneFlags(self.scene, flags)
+        if quality is not None:
+            lib.rtcSetSceneBuildQuality(self.scene, quality)
         for index, (vertices, faces) in enumerate(meshes):
             geometry = lib.rtcNewGeometry(self.device, RTC_GEOMETRY_TYPE_TRIANGLE)
             self.check("rtcNewGeometry")
@@ -335,4 +337,31 @@ def coherent_order(origins, directions, half, order, keys):
         cy = min(max(int((origins[i, 1] + half) * scale), 0), cells - 1)
         up = 1 if directions[i, 2] > 0.0 else 0
         keys[i] = (up << (2 * MORTON_BITS)) | (_spread_bits(np.int64(cx)) << 1) | _spread_bits(np.int64(cy))
-    order[:] = np.argsort(keys)
+    _radix_argsort(keys, 2 * MORTON_BITS + 1, order)
+
+
+RADIX_BITS = 11
+
+
+@njit(cache=True, nogil=True)
+def _radix_argsort(keys, key_bits, order):
+    """``order`` = a stable argsort of the non-negative ``keys`` below ``2^key_bits`` (LSD radix
+    sort, ``RADIX_BITS`` per pass): linear in the number of keys, unlike a comparison sort."""
+    n = keys.shape[0]
+    src = np.arange(n)
+    dst = np.empty(n, np.int64)
+    count = np.empty((1 << RADIX_BITS) + 1, np.int64)
+    mask = (1 << RADIX_BITS) - 1
+    for shift in range(0, key_bits, RADIX_BITS):
+        count[:] = 0
+        for i in range(n):
+            count[((keys[i] >> shift) & mask) + 1] += 1
+        for b in range(1 << RADIX_BITS):
+            count[b + 1] += count[b]
+        for j in range(n):
+            i = src[j]
+            b = (keys[i] >> shift) & mask
+            dst[count[b]] = i
+            count[b] += 1
+        src, dst = dst, src
+    order[:] = src

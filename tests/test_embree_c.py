@@ -57,6 +57,17 @@ def test_fast_cast_hits_what_embreex_hits(packets, coherent):
     np.testing.assert_allclose(bary[hit], np.column_stack([ref["u"], ref["v"]])[hit], rtol=0, atol=4 * eps32)
 
 
+@pytest.mark.parametrize("n", [0, 1, 2047, 50001])
+def test_coherent_order_is_a_stable_sort_by_cell_key(n):
+    """The radix sort behind :func:`embree_c.coherent_order` is numpy's stable argsort of its keys."""
+    rng = np.random.default_rng(n)
+    keys = rng.integers(0, 1 << (2 * embree_c.MORTON_BITS + 1), n)
+    keys[: n // 3] = keys[n // 2: n // 2 + n // 3]  # ties: the stable order is then unique
+    order = np.empty(n, np.int64)
+    embree_c._radix_argsort(keys, 2 * embree_c.MORTON_BITS + 1, order)
+    np.testing.assert_array_equal(order, np.argsort(keys, kind="stable"))
+
+
 def test_device_errors_are_raised():
     scene = embree_c.stack_scene(two_layer_stack())
     scene.check("nothing")  # a fresh scene holds no error
