@@ -115,6 +115,9 @@ class ChunkSums:
     cast_s: float = 0.0
     trace_s: float = 0.0  # summed over chunks (per process: CPU-seconds of tracing)
     setup_s: float = 0.0  # Embree build and kernel loading before the chunks
+    #: tracing time by phase (seconds, summed over chunks): the compiled loop's :data:`PHASES`,
+    #: ``launch`` (start states) and ``bin`` (exits into the sensors)
+    phase_s: dict = field(default_factory=dict)
     side_mismatch: int = 0
     max_interactions_seen: int = 0
     wraps: int = 0
@@ -136,6 +139,8 @@ class ChunkSums:
                     mine[key] = val.copy()
         self.casts += other.casts
         self.cast_s += other.cast_s
+        for name, seconds in other.phase_s.items():
+            self.phase_s[name] = self.phase_s.get(name, 0.0) + seconds
         self.trace_s += other.trace_s
         self.side_mismatch += other.side_mismatch
         self.wraps += other.wraps
@@ -155,6 +160,7 @@ class ChunkSums:
             for val in store.values():
                 val.fill(0.0)
         self.casts, self.cast_s, self.trace_s, self.side_mismatch, self.wraps = 0, 0.0, 0.0, 0, 0
+        self.phase_s = {}
         self.max_interactions_seen = 0
 
 
@@ -266,6 +272,21 @@ EVENT_OK, EVENT_SIDE_MISMATCH, EVENT_LEAK = 0, 1, 2
 
 
 @njit(cache=True)
+def relative_indices(media_index):
+    """``eta[j, 0, k] = n_{j+1} / n_j`` (interface ``j`` hit from above) and ``eta[j, 1, k] =
+    n_j / n_{j+1}`` (from below) of channel ``k``, from the media's complex indices
+    ``(n_interfaces + 1, K)``: computed once per chunk instead of once per event (the same
+    complex divisions, so the same values)."""
+    n_if, k_channels = media_index.shape[0] - 1, media_index.shape[1]
+    eta = np.empty((n_if, 2, k_channels), np.complex128)
+    for j in range(n_if):
+        for k in range(k_channels):
+            eta[j, 0, k] = media_index[j + 1, k] / media_index[j, k]
+            eta[j, 1, k] = media_index[j, k] / media_index[j + 1, k]
+    return eta
+
+
+@njit(cache=True)
 def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs):
     """The hot path: one facet event for each hit photon (arrays updated in place).
 
@@ -279,9 +300,9 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
       in, interaction count);
     * ``geometry``: the stack's packed ``(vertices, faces, face_normals, face_offsets,
       vertex_offsets)``;
-    * ``media = (media_index, opaque, dispersive)``: ``(n_interfaces + 1, K)`` complex indices,
-      and per interface whether the medium below cannot be entered and whether it depends on
-      the channel;
+    * ``media = (eta, opaque, dispersive)``: the :func:`relative_indices` ``(n_interfaces, 2, K)``
+      of each interface hit from above and from below, and per interface whether the medium
+      below cannot be entered and whether it depends on the channel;
     * ``weights = (pol, has_pol, nonpol, has_nonpol)``: the polarised states ``(rows, K, 4, m)``
       and the non-polarised scalar weights ``(rows, K)``, each with its flag;
     * ``u``: one uniform random number per photon (the event choice);
@@ -308,15 +329,14 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
     active, iface, prim, bary = hits
     ids, pos, d, ex, medium, nint = photons
     vertices, faces, face_normals, face_offsets, vertex_offsets = geometry
-    media_index, opaque, dispersive = media
+    relative_index, opaque, dispersive = media
     pol, has_pol, nonpol, has_nonpol = weights
     s3_sign, p_min, eps = settings
     new_d, new_pos, status, max_weight = outputs
-    n, k_channels = d.shape[0], media_index.shape[1]
+    n, k_channels = d.shape[0], relative_index.shape[2]
     coef = np.empty((k_channels, 4))
     hit_pt = np.empty(3)
     n_up = np.empty(3)
-    eta = np.empty(k_channels, np.complex128)
     normal = np.empty(3)
     s_axis = np.empty(3)
     for i in range(n):
@@ -347,9 +367,9 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
             normal[q] = sign * n_up[q]  # faces the incident side
         ci = abs(cos_up)  # cos theta_i
         other = j + 1 if from_above else j
+        eta = relative_index[j, 0 if from_above else 1]
         matched = True
         for k in range(k_channels):
-            eta[k] = media_index[other, k] / media_index[here, k]
             matched = matched and eta[k] == 1.0
         # ---- Fresnel: reflection Mueller coefficients (a, b, c, s) per channel
         p = 0.0
@@ -404,7 +424,9 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
 
 # indices into trace_loop's ``tally``
 (T_MISSED, T_LOST, T_UP, T_DOWN, T_ABSORBED, T_CAPPED, T_LEAKED, T_CASTS, T_MISMATCH, T_WRAPS, T_MAX_SEEN,
- T_CAST_NS) = range(12)
+ T_CAST_NS, T_ORDER_NS, T_MISS_NS, T_EVENT_NS, T_ROULETTE_NS) = range(16)
+#: the compiled loop's phases timed in ``tally`` (nanoseconds), as named in ``ChunkSums.phase_s``
+PHASES = {"order": T_ORDER_NS, "cast": T_CAST_NS, "misses": T_MISS_NS, "events": T_EVENT_NS, "roulette": T_ROULETTE_NS}
 EXIT_NONE, EXIT_UP, EXIT_DOWN = 0, 1, 2
 
 
@@ -417,7 +439,7 @@ def _time_to_edge_scalar(x, d, half):
 
 @njit(cache=True, nogil=True)
 def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, valid, rng, pos, d, ex, medium, nint, passes, wraps, ids, geometry,
-               media, opaque, dispersive, s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol, half, periodic, z_top,
+               relative_index, opaque, dispersive, s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol, half, periodic, z_top,
                z_bottom, max_interactions, coherent, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally):
     """Every bounce of a chunk in compiled code (casts with ``rtcIntersect16`` if ``packets``, else
     ``rtcIntersect1``; ``rayhit``, ``valid``: the matching buffers of :mod:`~simcore.embree_c`): the loop of :func:`trace_chunk`'s reference
@@ -432,7 +454,7 @@ def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, v
     ``exit_d``, frame axis ``exit_ex`` and interaction count ``exit_nint``.  ``tally``: the
     counters and diagnostics (indices ``T_*``), added to.
     """
-    n_if = media.shape[0] - 1
+    n_if = relative_index.shape[0]
     bottom_open = not opaque[n_if - 1]
     n = pos.shape[0]
     prim, iface, tfar = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n)
@@ -443,23 +465,28 @@ def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, v
     low = np.empty(n, np.int64)
     order, keys = np.empty(n, np.int64), np.empty(n, np.int64)
     timespec = np.zeros(2, np.int64)
-    media_bundle = (media, opaque, dispersive)  # the bundles of scatter_events
+    media_bundle = (relative_index, opaque, dispersive)  # the bundles of scatter_events
     weights = (pol, has_pol, nonpol, has_nonpol)
     settings = (s3_sign, p_min, eps)
     m, step = n, 0
     while m > 0:
+        t0 = embree_c.monotonic_ns(clock_gettime, timespec)
         if coherent:
             embree_c.coherent_order(pos[:m], d[:m], half, order[:m], keys[:m])
         else:
             order[:m] = np.arange(m)
-        t0 = embree_c.monotonic_ns(clock_gettime, timespec)
+        t1 = embree_c.monotonic_ns(clock_gettime, timespec)
+        tally[T_ORDER_NS] += t1 - t0
+        t0 = t1
         if packets:
             embree_c.intersect_packets(intersect16, scene, pos[:m], d[:m], order[:m], prim[:m], iface[:m], bary[:m],
                                        tfar[:m], rayhit, valid)
         else:
             embree_c.intersect_rays(intersect1, scene, pos[:m], d[:m], order[:m], prim[:m], iface[:m], bary[:m],
                                     tfar[:m], rayhit)
-        tally[T_CAST_NS] += embree_c.monotonic_ns(clock_gettime, timespec) - t0
+        t1 = embree_c.monotonic_ns(clock_gettime, timespec)
+        tally[T_CAST_NS] += t1 - t0
+        t0 = t1
         tally[T_CASTS] += m
         # ---- misses: exits, edge wraps, losses; the rest (hits and wrapped) kept in order
         w = 0
@@ -511,12 +538,18 @@ def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, v
                     bary[w, 0], bary[w, 1] = bary[i, 0], bary[i, 1]
                 w += 1
         m = w
+        t1 = embree_c.monotonic_ns(clock_gettime, timespec)
+        tally[T_MISS_NS] += t1 - t0
+        t0 = t1
         if m == 0:
             break
         # ---- one scattering event per photon that hit
         u = rng.random(m)
         scatter_events((hit[:m], iface[:m], prim[:m], bary[:m]), (ids[:m], pos[:m], d[:m], ex[:m], medium[:m], nint[:m]),
                        geometry, media_bundle, weights, u, settings, (new_d[:m], new_pos[:m], status[:m], max_weight[:m]))
+        t1 = embree_c.monotonic_ns(clock_gettime, timespec)
+        tally[T_EVENT_NS] += t1 - t0
+        t0 = t1
         n_low = 0
         for i in range(m):
             for q in range(3):
@@ -554,6 +587,7 @@ def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, v
             w += 1
         m = w
         step += 1
+        tally[T_ROULETTE_NS] += embree_c.monotonic_ns(clock_gettime, timespec) - t0
 
 
 @njit(nogil=True, inline="always")
@@ -675,7 +709,8 @@ def _trace_wavefront(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, c
     n_if = stack.n_interfaces
     half_size = 0.5 * stack.size
     periodic = stack.periodic
-    media, opaque = setup.media_index, setup.opaque
+    opaque = setup.opaque
+    relative_index = relative_indices(setup.media_index)
     weights = (_NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None)
     settings = (mueller_module.STOKES_S3_SIGN, P_MIN, eps)
     while len(ph):
@@ -717,7 +752,7 @@ def _trace_wavefront(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, c
         new_pos = np.empty((n_live, 3))
         max_weight = np.empty(n_live)
         scatter_events((hit, iface, prim, bary), (ph.id, ph.pos, ph.d, ph.ex, ph.medium, ph.nint), geometry,
-                       (media, opaque, dispersive), weights, rng.random(n_live), settings, (new_d, new_pos, status, max_weight))
+                       (relative_index, opaque, dispersive), weights, rng.random(n_live), settings, (new_d, new_pos, status, max_weight))
         ph.d, ph.pos = new_d, new_pos
         ph.passes += hit
         out.side_mismatch += int(np.count_nonzero(status == EVENT_SIDE_MISMATCH))
@@ -748,11 +783,11 @@ def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, co
     n = len(ph)
     exit_side, exit_step, exit_nint = np.zeros(n, np.int8), np.zeros(n, np.int64), np.zeros(n, np.int64)
     exit_d, exit_ex = np.zeros((n, 3)), np.zeros((n, 3))
-    tally = np.zeros(12, np.int64)
+    tally = np.zeros(T_ROULETTE_NS + 1, np.int64)
     rayhit, valid = embree_c.packet_buffer()  # serves single rays too
     trace_loop(scene.intersect1, scene.intersect16, PACKET_CASTS, scene.handle, embree_c.CLOCK_GETTIME, rayhit, valid,
                rng, ph.pos, ph.d, ph.ex, ph.medium, ph.nint, ph.passes, ph.wraps, ph.id, stack.packed_geometry,
-               setup.media_index, setup.opaque, dispersive, mueller_module.STOKES_S3_SIGN, P_MIN, eps,
+               relative_indices(setup.media_index), setup.opaque, dispersive, mueller_module.STOKES_S3_SIGN, P_MIN, eps,
                _NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol,
                nonpol is not None, 0.5 * stack.size, stack.periodic, stack.interfaces[0].z_max,
                stack.interfaces[-1].z_min, setup.max_interactions, COHERENT_CASTS, exit_side, exit_step, exit_d, exit_ex,
@@ -764,6 +799,8 @@ def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, co
     counters["sensor_down" if setup.lower_sensor else "discarded_down"] += int(tally[T_DOWN])
     out.casts += int(tally[T_CASTS])
     out.cast_s += tally[T_CAST_NS] * 1e-9
+    for name, index in PHASES.items():
+        out.phase_s[name] = out.phase_s.get(name, 0.0) + tally[index] * 1e-9
     out.side_mismatch += int(tally[T_MISMATCH])
     out.wraps += int(tally[T_WRAPS])
     out.max_interactions_seen = max(out.max_interactions_seen, int(tally[T_MAX_SEEN]))
@@ -786,6 +823,8 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
     counters["launched"] = n
     exits = _Exits()
     ph, pol, nonpol = _launch(setup, stack, n, rng)
+    t_launched = time.perf_counter()
+    out.phase_s["launch"] = out.phase_s.get("launch", 0.0) + t_launched - t_start
     k = setup.n_channels
     media = setup.media_index
     # interfaces whose relative index varies over the channels; elsewhere one channel serves all
@@ -795,8 +834,11 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
     counters["hit"] = n - counters["missed"]
     for key in COUNTERS:
         out.counters[key] += counters[key]
+    t_bin = time.perf_counter()
     _bin_exits(setup, exits, out, k, pol, nonpol)
-    out.trace_s += time.perf_counter() - t_start
+    t_end = time.perf_counter()
+    out.phase_s["bin"] = out.phase_s.get("bin", 0.0) + t_end - t_bin
+    out.trace_s += t_end - t_start
     return out
 
 
