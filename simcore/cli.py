@@ -60,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--mueller", action="store_true", help="accumulate full Mueller matrices")
     r.add_argument("--lower-sensor", action="store_true", default=None, help="record the lower (transmission) sensor")
     r.add_argument("--polarisation", choices=None, help="polarised | unpolarised | both (default: the scene's)")
-    r.add_argument("--workers", type=_int, default=None, help="worker processes (default: all cores)")
+    r.add_argument("--workers", type=_int, default=None, help="workers (default: all cores)")
+    r.add_argument("--parallel", default=None, help="threads | processes: how several workers run (default: simcore.engine.PARALLEL)")
     r.add_argument("--tolerance", type=float, default=None, help="skip polarisation if a pilot shows max DM below this")
     r.add_argument("--max-interactions", type=_int, default=256, help="bounce cap per photon (counted)")
     r.add_argument("--chunk-photons", type=_int, default=None,
@@ -101,7 +102,7 @@ def _dispatch(args) -> int:
         scene = load_scene(args.scene)
         opts = RunOptions(
             theta_deg=args.theta, photons=args.photons, seed=args.seed, mueller=args.mueller,
-            lower_sensor=args.lower_sensor, polarisation=args.polarisation, workers=args.workers,
+            lower_sensor=args.lower_sensor, polarisation=args.polarisation, workers=args.workers, parallel=args.parallel,
             tolerance=args.tolerance, progress=sys.stderr.isatty(), max_interactions=args.max_interactions,
             batch_images=args.batch_images,
             **({"chunk_photons": args.chunk_photons} if args.chunk_photons is not None else {}),

@@ -35,6 +35,9 @@ from .tracer import TERMINAL, ChunkSums, SparseRows, TraceSetup, trace_chunk, wa
 
 CHUNK_PHOTONS = 1 << 16
 SUM_SLOTS = 8
+PARALLEL_MODES = ("threads", "processes")
+#: the default of ``RunOptions.parallel``
+PARALLEL = "processes"
 MAX_PHOTONS = 10**10
 
 
@@ -54,8 +57,11 @@ class RunOptions:
     lower_sensor: bool | None = None
     #: "polarised", "unpolarised" or "both" (the paired estimator); None: the scene's ``polarisation``
     polarisation: str | None = None
-    #: worker processes, 1..256 (at most SUM_SLOTS are used); None: one per CPU
+    #: workers, 1..256 (at most SUM_SLOTS are used); None: one per CPU
     workers: int | None = None
+    #: how several workers run: "threads" (sharing one Embree scene) or "processes" (forked,
+    #: each inheriting the scene); None: :data:`PARALLEL`.  Results do not depend on it.
+    parallel: str | None = None
     #: run the paired pilot (:mod:`simcore.pilot`) and skip polarisation when its bound on the
     #: largest difference magnitude is below this, in (0, 1); None: no pilot
     tolerance: float | None = None
@@ -79,6 +85,8 @@ class RunOptions:
             raise InputError("--polarisation", f"{self.polarisation!r}", "polarised, unpolarised, both")
         if self.workers is not None and not 1 <= self.workers <= 256:
             raise InputError("--workers", f"{self.workers!r}", "1..256")
+        if self.parallel not in (None, *PARALLEL_MODES):
+            raise InputError("--parallel", f"{self.parallel!r}", ", ".join(PARALLEL_MODES))
         if self.tolerance is not None and not (np.isfinite(self.tolerance) and 0.0 < self.tolerance < 1.0):
             raise InputError("--tolerance", f"{self.tolerance!r}", "(0, 1)")
         if not isinstance(self.chunk_photons, (int, np.integer)) or not 1 <= self.chunk_photons <= MAX_PHOTONS:
@@ -154,11 +162,16 @@ def _worker_init(stack, setup, progress_counter):
 def _trace_slot(args, total: ChunkSums | None = None):
     """Trace one sum slot's chunks into ``total`` (by default the process's own accumulator,
     zeroed first: it is returned pickled, and its arrays stay allocated for the next slot)."""
-    slot, chunks, seed = args
     stack, setup, counter = _WORKER["stack"], _WORKER["setup"], _WORKER.get("counter")
     if total is None:
         total = _WORKER.setdefault("sums", ChunkSums())
         total.reset()
+    return _trace_chunks(stack, setup, args, total, counter)
+
+
+def _trace_chunks(stack, setup, args, total: ChunkSums, counter=None):
+    """Trace the chunks of ``args = (slot, chunks, seed)`` into ``total``; returns ``(slot, total)``."""
+    slot, chunks, seed = args
     for c, n in chunks:
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(c,))))
         trace_chunk(setup, stack, n, rng, into=total)
@@ -169,8 +182,12 @@ def _trace_slot(args, total: ChunkSums | None = None):
 
 
 def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: int, chunk: int, progress: bool, stack=None,
-                  keep_batches: bool = False):
+                  keep_batches: bool = False, parallel: str | None = None):
     """Trace ``photons`` photons and return their :class:`ChunkSums`.
+
+    Several ``workers`` are threads sharing the stack's one Embree scene (the compiled loop
+    runs without the GIL) or forked processes (``parallel``, default :data:`PARALLEL`); either
+    way the slots are summed in slot order, so the sums do not depend on it.
 
     With ``keep_batches`` the returned sums carry ``batches``: :func:`batch_s0` of every non-empty
     slot, in slot order.
@@ -205,6 +222,16 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
                 batches[task[0]] = batch_s0(slot_sums)
             if bar is not None:
                 bar.update(sum(n for _, n in task[1]))
+    elif (parallel or PARALLEL) == "threads":
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(workers) as pool:  # map yields in slot order: each slot is added, then dropped
+            for slot, total in pool.map(lambda task: _trace_chunks(stack, setup, task, ChunkSums()), tasks):
+                sums.add(total)
+                if keep_batches:
+                    batches[slot] = batch_s0(total)
+                if bar is not None:
+                    bar.update(sum(n for _, n in slots[slot]))
     else:
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
         counter = ctx.Value("q", 0)
@@ -298,7 +325,7 @@ def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
     workers = options.workers or os.cpu_count() or 1
     t_trace = time.perf_counter()
     sums = trace_photons(specs, setup, options.photons, options.seed, workers, options.chunk_photons, options.progress,
-                         stack, keep_batches=options.batch_images)
+                         stack, keep_batches=options.batch_images, parallel=options.parallel)
     trace_s = time.perf_counter() - t_trace
     check_counters(sums.counters)
     n_hit = sums.counters["hit"]
@@ -331,8 +358,10 @@ def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
             "setup_s": sums.setup_s,
             "photon_trace_s": sums.trace_s,
             "cast_s": sums.cast_s,
+            "phase_s": dict(sums.phase_s),  # photon_trace_s by phase (simcore.tracer.ChunkSums.phase_s)
             "casts": sums.casts,
             "workers": workers,
+            "parallel": options.parallel or PARALLEL,
         },
         "versions": package_versions(),
     }

@@ -256,6 +256,7 @@ FLAG_CASES = [
     ("seed-too-large", ["--seed", str(2**63)], "--seed", True),
     ("workers-zero", ["--workers", "0"], "--workers", True),
     ("workers-too-many", ["--workers", "257"], "--workers", True),
+    ("parallel-unknown", ["--parallel", "fibres"], "--parallel", True),
     ("tolerance-zero", ["--tolerance", "0"], "--tolerance", True),
     ("tolerance-two", ["--tolerance", "2"], "--tolerance", True),
     ("tolerance-nan", ["--tolerance", "nan"], "--tolerance", True),

@@ -88,11 +88,13 @@ def test_paired_estimator_matches_independent_runs():
         assert "nonpol" not in indep[0]["energy"] if mode == "pol" else "pol" not in indep[0]["energy"]
 
 
-def test_same_seed_same_output_whatever_the_workers():
+@pytest.mark.parametrize("parallel", ["threads", "processes"])
+def test_same_seed_same_output_whatever_the_workers(parallel):
     scene = make_scene([{"material": "dielectric", "ior": 1.5, "roughness": 0.3}])
     a = run(scene, 40.0, photons=150000, seed=7, workers=1)
-    b = run(scene, 40.0, photons=150000, seed=7, workers=2)
+    b = run(scene, 40.0, photons=150000, seed=7, workers=2, parallel=parallel)
     c = run(scene, 40.0, photons=150000, seed=8, workers=1)
+    assert b["timing"]["parallel"] == parallel
     np.testing.assert_array_equal(a["_images"]["up"]["pol"], b["_images"]["up"]["pol"])
     np.testing.assert_array_equal(a["_images"]["up"]["nonpol"], b["_images"]["up"]["nonpol"])
     assert a["counters"] == b["counters"] and a["energy"] == b["energy"]
