@@ -182,7 +182,8 @@ def measure(job: dict) -> dict:
 
     scene = load_scene(os.path.join(SCENES, f"{job['scene']}.yaml"))
     scene = replace(scene, mesh=replace(scene.mesh, resolution=(job["resolution"],) * len(scene.layers)))
-    opts = RunOptions(theta_deg=job["theta_deg"], photons=job["photons"], seed=1, workers=job["workers"])
+    extra = {"parallel": job["parallel"]} if "parallel" in job else {}  # a field the baseline may lack
+    opts = RunOptions(theta_deg=job["theta_deg"], photons=job["photons"], seed=1, workers=job["workers"], **extra)
     t = time.perf_counter()
     s = run_scene(scene, opts)
     wall = time.perf_counter() - t
@@ -192,7 +193,8 @@ def measure(job: dict) -> dict:
             digest.update(np.ascontiguousarray(s["_images"][side][mode]).tobytes())
     tm = s["timing"]
     return dict(package=os.path.dirname(simcore.__file__), wall_s=wall, photon_trace_s=tm["photon_trace_s"],
-                cast_s=tm["cast_s"], casts=tm["casts"], setup_s=tm["setup_s"], images_sha256=digest.hexdigest(),
+                cast_s=tm["cast_s"], casts=tm["casts"], setup_s=tm["setup_s"], trace_s=tm["trace_s"],
+                phase_s=tm.get("phase_s", {}), images_sha256=digest.hexdigest(),
                 counters=s["counters"])
 
 
@@ -210,10 +212,14 @@ def _run_measure(tree: str, job: dict) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def compare_with_baseline(rev: str, cases, resolution: int, photons: int, scaling_photons: int, repeat: int):
+def compare_with_baseline(rev: str, cases, resolution: int, photons: int, scaling_photons: int, repeat: int,
+                          mitsuba: dict | None = None):
     """The issue's figures on this tree and on ``rev`` (checked out beside it in a temporary
     git worktree), runs interleaved (baseline, current, baseline, ...); ratios are medians of
-    the per-repeat ratios, so slow drifts of a shared machine cancel."""
+    the per-repeat ratios, so slow drifts of a shared machine cancel.  Jobs with a
+    ``parallel`` key (threads) run on the current tree only.  ``mitsuba``: the Mitsuba tracer's
+    photons/s on sim01 (:func:`mitsuba_tracer.mitsuba_comparison`'s ``mitsuba_photons_per_s``,
+    ``resolution``, ``photons``, ``theta_deg``, ``workers``): both trees then trace that job too."""
     import subprocess
     import tempfile
 
@@ -230,13 +236,18 @@ def compare_with_baseline(rev: str, cases, resolution: int, photons: int, scalin
                     for w in (1, 2):
                         jobs[(name, "whole", w)] = dict(scene=name, theta_deg=theta, resolution=resolution,
                                                         photons=scaling_photons, workers=w)
+                    jobs[(name, "whole", "threads")] = dict(jobs[(name, "whole", 2)], parallel="threads")
+            if mitsuba:
+                jobs[("sim01", "mitsuba")] = dict(scene="sim01", theta_deg=mitsuba["theta_deg"], resolution=mitsuba["resolution"],
+                                                  photons=mitsuba["photons"], workers=mitsuba["workers"])
             # a first, untimed pass compiles (and caches) both trees' kernels
             for t in (tree, here):
                 _run_measure(t, dict(jobs[(cases[0][0], 1)], photons=2000))
             runs = {side: {key: [] for key in jobs} for side in ("baseline", "current")}
             for _ in range(repeat):
                 for key, job in jobs.items():
-                    runs["baseline"][key].append(_run_measure(tree, job))
+                    if "parallel" not in job:
+                        runs["baseline"][key].append(_run_measure(tree, job))
                     runs["current"][key].append(_run_measure(here, job))
         finally:
             subprocess.run(["git", "-C", here, "worktree", "remove", "--force", tree], check=False)
@@ -254,13 +265,27 @@ def compare_with_baseline(rev: str, cases, resolution: int, photons: int, scalin
         frac = lambda r: r["cast_s"] / r["photon_trace_s"]
         print(f"  {name + ' fraction of trace time in ray casts':46s} {med(map(frac, cur)):10.2f} {med(map(frac, base)):10.2f} "
               f"{'':7s}  current >= {TARGET_CAST_FRACTION:g}")
+        phases = {key: med([r["phase_s"].get(key, 0.0) / r["photon_trace_s"] for r in cur]) for key in cur[0]["phase_s"]}
+        print(f"  {name + ' trace time by phase (current)':46s} " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items()))
         same = all(c["images_sha256"] == b["images_sha256"] and c["counters"] == b["counters"] for c, b in zip(cur, base))
         print(f"  {name + ' images and counters identical':46s} {str(same):>10s}")
         if scaling_photons:
             speedup = {side: [one["wall_s"] / two["wall_s"] for one, two in zip(runs[side][(name, "whole", 1)], runs[side][(name, "whole", 2)])]
                        for side in runs}
+            threads = [one["wall_s"] / two["wall_s"] for one, two in zip(runs["current"][(name, "whole", 1)], runs["current"][(name, "whole", "threads")])]
             print(f"  {name + f' 2 / 1 workers, whole run of {scaling_photons:.0e}':46s} {med(speedup['current']):10.2f} "
-                  f"{med(speedup['baseline']):10.2f} {'':7s}  current >= {TARGET_TWO_WORKERS:g}")
+                  f"{med(speedup['baseline']):10.2f} {'':7s}  current >= {TARGET_TWO_WORKERS:g} (processes)")
+            print(f"  {name + ' same, 2 threads sharing one scene':46s} {med(threads):10.2f} {'':10s} {'':7s}  current >= {TARGET_TWO_WORKERS:g}")
+            setup = {side: med([r["setup_s"] / r["wall_s"] for r in runs[side][(name, "whole", 1)]]) for side in runs}
+            print(f"  {name + ' serial Embree build + kernel loading':46s} {setup['current']:10.2f} {setup['baseline']:10.2f} {'':7s}  "
+                  f"(fraction of the 1-worker whole run; caps the speed-up at 2 / (1 + fraction))")
+    if mitsuba:
+        key, rate = ("sim01", "mitsuba"), mitsuba["mitsuba_photons_per_s"]
+        sc = {side: [mitsuba["photons"] / (r["trace_s"] - r["setup_s"]) for r in runs[side][key]] for side in runs}
+        print(f"  {'sim01 simcore / Mitsuba photons/s':46s} {med(sc['current']) / rate:10.2f} {med(sc['baseline']) / rate:10.2f} "
+              f"{med(sc['current']) / med(sc['baseline']):7.2f}  current >= {mitsuba['target']:g} (moonshot >= 1); "
+              f"Mitsuba {rate:.0f} photons/s, {mitsuba['workers']} workers, {mitsuba['photons']:.0e} photons, "
+              f"mesh {mitsuba['resolution']}^2, {mitsuba['theta_deg']:g} deg")
     print("  Snakemake's overhead (target <= 3 % of the campaign's CPU time): not measured here")
 
 
@@ -331,11 +356,16 @@ def main():
         return
     if args.baseline:
         cases = [(c.split(":")[0], float(c.split(":")[1])) for c in filter(None, args.cases.split(","))]
-        compare_with_baseline(args.baseline, cases, args.resolution, args.photons, args.scaling_photons, args.repeat)
-        if args.mitsuba:
-            from mitsuba_tracer import mitsuba_comparison
+        mitsuba = None
+        if args.mitsuba:  # first Mitsuba's own section; its raw rate then goes beside both trees' simcore
+            from mitsuba_tracer import TARGET_MITSUBA_RATIO, mitsuba_comparison
 
-            mitsuba_comparison(args.mitsuba_resolution, args.mitsuba_photons)
+            found = mitsuba_comparison(args.mitsuba_resolution, args.mitsuba_photons)
+            if "skipped" not in found:
+                mitsuba = dict(mitsuba_photons_per_s=found["mitsuba_photons_per_s"], resolution=found["resolution"],
+                               photons=found["photons"], theta_deg=found["theta_deg"], workers=found["workers"],
+                               target=TARGET_MITSUBA_RATIO)
+        compare_with_baseline(args.baseline, cases, args.resolution, args.photons, args.scaling_photons, args.repeat, mitsuba)
         if args.memory_photons:
             bench_memory(args.memory_photons, 1024, 2)
         return
