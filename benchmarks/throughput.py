@@ -242,7 +242,7 @@ def compare_with_baseline(rev: str, cases, resolution: int, photons: int, scalin
                                                   photons=mitsuba["photons"], workers=mitsuba["workers"])
             # a first, untimed pass compiles (and caches) both trees' kernels
             for t in (tree, here):
-                _run_measure(t, dict(jobs[(cases[0][0], 1)], photons=2000))
+                _run_measure(t, dict(next(iter(jobs.values())), photons=2000))
             runs = {side: {key: [] for key in jobs} for side in ("baseline", "current")}
             for _ in range(repeat):
                 for key, job in jobs.items():
