@@ -301,8 +301,9 @@ def bench_mesh():
     print(f"\n== 768^2 Beckmann heightfield, 1000 waves: matrix product {t_fast:.3f} s (target <= 1 s), direct sum ~{t_direct:.1f} s")
 
 
-def bench_memory(photons: int, resolution: int, workers: int):
-    """Peak memory (PSS summed over the process tree, sampled) of a 3-layer run streamed in chunks."""
+def bench_memory(photons: int, resolution: int, workers: int, parallel: str = "processes"):
+    """Peak memory (PSS summed over the process tree, sampled) of a 3-layer run streamed in chunks;
+    ``parallel``: the run's ``--parallel``."""
     import subprocess
     import tempfile
 
@@ -316,7 +317,7 @@ def bench_memory(photons: int, resolution: int, workers: int):
         with open(scene, "w") as f:
             yaml.safe_dump(raw, f)
         cmd = ["simcore", "run", scene, "--theta", "60", "--photons", str(photons), "--workers", str(workers),
-               "--out", os.path.join(tmp, "out")]
+               "--parallel", parallel, "--out", os.path.join(tmp, "out")]
         t = time.perf_counter()
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         root, peak = psutil.Process(proc.pid), 0
@@ -329,7 +330,7 @@ def bench_memory(photons: int, resolution: int, workers: int):
                 pass
             time.sleep(0.2)
         wall = time.perf_counter() - t
-    print(f"\n== memory: sim16 (3 layers) {resolution}^2 meshes, {photons:.0e} photons, {workers} workers: "
+    print(f"\n== memory: sim16 (3 layers) {resolution}^2 meshes, {photons:.0e} photons, {workers} workers ({parallel}): "
           f"peak memory {peak / 2**30:.2f} GiB (PSS summed over processes; target <= 2 GB), {wall:.0f} s, exit {proc.returncode}")
 
 
@@ -367,7 +368,8 @@ def main():
                                target=TARGET_MITSUBA_RATIO)
         compare_with_baseline(args.baseline, cases, args.resolution, args.photons, args.scaling_photons, args.repeat, mitsuba)
         if args.memory_photons:
-            bench_memory(args.memory_photons, 1024, 2)
+            for parallel in ("processes", "threads"):
+                bench_memory(args.memory_photons, 1024, 2, parallel)
         return
     bench_mesh()
     for case in filter(None, args.cases.split(",")):
@@ -378,7 +380,8 @@ def main():
 
         mitsuba_comparison(args.mitsuba_resolution, args.mitsuba_photons)
     if args.memory_photons:
-        bench_memory(args.memory_photons, 1024, 2)
+        for parallel in ("processes", "threads"):
+            bench_memory(args.memory_photons, 1024, 2, parallel)
     print(f"\npeak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
 
