@@ -894,7 +894,7 @@ def _bin_exits(setup: TraceSetup, exits: _Exits, out: ChunkSums, k: int, pol_row
             bin_rows(flat, ph.id, nonpol_rows, out.nonpol[side].reshape((2 * r * r, k)))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bin_polarised(flat_index, rows, pol, c2, s2, out):
     """``out[flat_index[i]] += R(c2[i], s2[i]) pol[rows[i]]`` per channel: exit states
     (``pol``: ``(N, K, 4, m)``, re-expressed in place in the sensor's frame) summed into pixels
@@ -908,7 +908,7 @@ def bin_polarised(flat_index, rows, pol, c2, s2, out):
                     out[b, k, q, j] += pol[row, k, q, j]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bin_rows(flat_index, rows, values, out):
     """``out[flat_index[i]] += values[rows[i]]`` (summed in exit order)."""
     for i in range(flat_index.shape[0]):
