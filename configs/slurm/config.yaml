@@ -25,30 +25,30 @@ default-resources:
   mem_mb: 2000
   runtime: 30
   cpus_per_task: 1
-# Many short jobs cost more in queueing than in work: the small fixed-size simulations (Heitz,
-# SCATMECH, ellipsometry and skip-cost chunks) and the SCATMECH comparisons are grouped, N
-# independent jobs of a kind to one SLURM job run one after the other on one core (the group's
-# runtime request is the sum of its members'). The campaign's rules downstream of the checkpoint
-# `allocate` (simulate_campaign, merge, difference) are NOT grouped: with Snakemake 9 a group job
-# formed before a checkpoint update keeps the stale pre-update copy of a re-evaluated job (input
-# "<TBD>") beside the updated one, and the run then records a wrong input set for it, so that a
-# dry run afterwards wants to redo those merges (seen with 9.27.1 on the smoke preset); the groups
-# also grow past group-components when the DAG is updated (groups of 64 members with sim=8 in that
-# run), which would serialise a whole round on one core. Tables and figures run on the submitting node (`localrule: True` in the rule files),
-# and so do the interval estimates between allocation rounds (they feed the checkpoint
-# `allocate`, which also runs there).
+# Many short jobs cost more in queueing than in work: the simulations are grouped, N independent
+# jobs of a kind to one SLURM job run one after the other on one core (the group's runtime request
+# is the sum of its members'): the campaign's chunks in group `campaign`, the small fixed-size
+# Heitz, SCATMECH, ellipsometry and skip-cost chunks in group `sim`. Snakemake 9.27 merges groups
+# again at every DAG update, so a group can hold up to about the square of its group-components
+# (64 members with 8 were seen); hence the small number for the campaign, whose rounds come from
+# the checkpoint `allocate`. The rules that read the checkpoint's allocation (merge, difference,
+# and after them the tables and figures) run on the submitting node (`localrule: True` in the rule
+# files): a group formed before a checkpoint update keeps a stale copy of such a job (input
+# "<TBD>") beside the updated one and the run records a wrong input set for it, so that a dry run
+# afterwards wanted to redo 5-7 of the 64 campaign merges. They take seconds each. So do the
+# interval estimates between allocation rounds (they feed `allocate`, which also runs there).
 groups:
+  - simulate_campaign=campaign
   - simulate=sim
   - scatmech_simulate=sim
   - ellipsometry_simulate=sim
   - skip_cost=sim
   - scatmech_compare=analysis
 group-components:
+  - campaign=3
   - sim=8
   - analysis=8
 set-resources:
-  merge:
-    mem_mb: 4000
   heitz_table:
     mem_mb: 4000
     runtime: 30

@@ -4,6 +4,7 @@
 rule difference:
     """Intervals of the max ADM/MDM on the analysis cells from the batches (simcore/analysis/answer.py),
     and the maps, lobe geometry and single-scattering check on the map grid (simcore/analysis/difference.py)."""
+    localrule: True
     input:
         summary=f"{OUT}/merged/campaign/{{scene}}/theta{{theta}}/summary.json",
         exr=f"{OUT}/merged/campaign/{{scene}}/theta{{theta}}/sensor.exr",

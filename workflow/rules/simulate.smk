@@ -90,6 +90,7 @@ rule simulate:
 
 rule merge:
     """N_hit-weighted merge of the chunks (simcore/analysis/merge.py) + the two halves."""
+    localrule: True
     input:
         unpack(chunk_inputs),
     output:
