@@ -308,17 +308,13 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
     active, iface, prim, bary = hits
     ids, pos, d, ex, medium, nint = photons
     vertices, faces, face_normals, face_offsets, vertex_offsets = geometry
-    media_index, opaque, dispersive = media
-    pol, has_pol, nonpol, has_nonpol = weights
     s3_sign, p_min, eps = settings
     new_d, new_pos, status, max_weight = outputs
-    n, k_channels = d.shape[0], media_index.shape[1]
-    coef = np.empty((k_channels, 4))
+    n = d.shape[0]
+    scratch = event_scratch(media[0].shape[1])
     hit_pt = np.empty(3)
     n_up = np.empty(3)
-    eta = np.empty(k_channels, np.complex128)
-    normal = np.empty(3)
-    s_axis = np.empty(3)
+    normal = scratch[2]
     for i in range(n):
         if not active[i]:
             for q in range(3):
@@ -334,72 +330,109 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
             hit_pt[q] = ((1.0 - bu - bv) * vertices[v0 + faces[f, 0], q] + bu * vertices[v0 + faces[f, 1], q]
                          + bv * vertices[v0 + faces[f, 2], q])
             n_up[q] = face_normals[f, q]
-        # ---- side and media: incident medium n1 by the side hit, transmitted medium n2
-        cos_up = d[i, 0] * n_up[0] + d[i, 1] * n_up[1] + d[i, 2] * n_up[2]
-        from_above = cos_up < 0.0
-        here = j if from_above else j + 1  # the medium the photon is in, by the side it hit
-        status[i] = EVENT_OK if here == medium[i] else EVENT_SIDE_MISMATCH
-        if opaque[j] and not from_above:
-            status[i], max_weight[i] = EVENT_LEAK, np.inf
+        st, w_max, new_medium, side, interacts = facet_event(d[i], ex[i], n_up, j, medium[i], ids[i], media, weights,
+                                                             u[i], s3_sign, p_min, scratch, new_d[i])
+        status[i], max_weight[i] = st, w_max
+        if st == EVENT_LEAK:
             continue
-        sign = 1.0 if from_above else -1.0
-        for q in range(3):
-            normal[q] = sign * n_up[q]  # faces the incident side
-        ci = abs(cos_up)  # cos theta_i
-        other = j + 1 if from_above else j
-        matched = True
-        for k in range(k_channels):
-            eta[k] = media_index[other, k] / media_index[here, k]
-            matched = matched and eta[k] == 1.0
-        # ---- Fresnel: reflection Mueller coefficients (a, b, c, s) per channel
-        p = 0.0
-        for k in range(k_channels):
-            if k == 0 or dispersive[j]:
-                a, b, c, s = mueller_reflect_scalar(ci, eta[k], s3_sign)
-            coef[k, 0], coef[k, 1], coef[k, 2], coef[k, 3] = a, b, c, s
-            p += 0.5 * a  # R = (F_s + F_p) / 2
-        p /= k_channels
-        # ---- event choice: reflect with probability p, else refract
-        eta_real = eta[0].real
-        if (opaque[j] and from_above) or (1.0 - ci * ci) >= eta_real * eta_real:
-            p = 1.0  # reflect only: conductor/mirror below, or total internal reflection
-        elif 0.0 < p < 1.0:
-            p = min(max(p, p_min), 1.0 - p_min)
-        reflect_here = u[i] < p
-        weight = 1.0 / p if reflect_here else 1.0 / (1.0 - p)
-        # ---- Mueller update: rotate into the s-p frame of the plane of incidence, apply M / p
-        # (or M / (1 - p)); the scalar weight by R / p (or T / (1 - p))
-        plane_of_incidence_axis_scalar(d[i], normal, ex[i], s_axis)
-        c2, s2 = frame_rotation_scalar(ex[i], s_axis, d[i])
-        w_max = 0.0
-        row = ids[i]
-        for k in range(k_channels):
-            a, b, c, s = coef[k, 0], coef[k, 1], coef[k, 2], coef[k, 3]
-            if not reflect_here:
-                a, b, c, s = mueller_refract_scalar(0.5 * (a + b), 0.5 * (a - b))
-            a, b, c, s = a * weight, b * weight, c * weight, s * weight
-            if has_pol:
-                apply_event_scalar(pol[row, k], c2, s2, a, b, c, s, pol[row, k])
-                w_max = max(w_max, pol[row, k, 0, 0])
-            if has_nonpol:  # A = F_s + F_p = 2R (reflection) or T_s + T_p = 2(1 - R)
-                nonpol[row, k] *= 0.5 * a
-                w_max = max(w_max, nonpol[row, k])
-        max_weight[i] = w_max
-        # ---- new direction and frame: s axis as the new frame axis, mirror or Snell direction,
-        # the medium entered and a start point eps off the surface on the outgoing side
-        ex[i, 0], ex[i, 1], ex[i, 2] = s_axis[0], s_axis[1], s_axis[2]
-        if reflect_here:
-            reflect_scalar(d[i], normal, new_d[i])
-            medium[i] = here
-            side = 1.0
-        else:
-            refract_scalar(d[i], normal, eta_real, new_d[i])
-            medium[i] = other
-            side = -1.0
+        medium[i] = new_medium
         for q in range(3):
             new_pos[i, q] = hit_pt[q] + side * eps * normal[q]
-        if not (matched and not reflect_here):
+        if interacts:
             nint[i] += 1
+
+
+@njit(cache=True, inline="always")
+def event_scratch(k_channels):
+    """Work arrays of :func:`facet_event`: ``(coef (K, 4), eta (K,), normal (3,), s_axis (3,))``."""
+    return np.empty((k_channels, 4)), np.empty(k_channels, np.complex128), np.empty(3), np.empty(3)
+
+
+@njit(cache=True, inline="always")
+def facet_event(d, ex, n_up, j, medium, row, media, weights, u, s3_sign, p_min, scratch, new_d):
+    """One Fresnel event of a photon on a facet of interface ``j``: the estimator of the module
+    docstring, shared by the heightfield tracer (:func:`scatter_events`) and the Smith walk
+    (:mod:`simcore.smith`).
+
+    ``d``: propagation direction; ``ex``: frame axis (set in place to the facet's s axis);
+    ``n_up``: the facet's upward unit normal; ``medium``: the photon's medium; ``row``: its row
+    in the weight arrays; ``media``, ``weights``: the bundles of :func:`scatter_events`; ``u``:
+    the uniform number of the event choice; ``scratch``: :func:`event_scratch`; ``new_d``: the
+    outgoing direction (written).  The side of the hit (``n_up`` against ``d``) decides the two
+    media and the relative index ``eta = n2/n1`` per channel; ``p`` = the channel-averaged
+    unpolarised reflectance (clamped to ``[p_min, 1 - p_min]`` unless exactly 0 or 1; 1 under
+    total internal reflection and on opaque interfaces); reflect if ``u < p``; the polarised
+    state is rotated into the facet's s-p frame and multiplied by ``M / p`` or ``M / (1 - p)``,
+    the scalar weights by ``R / p`` or ``T / (1 - p)``.  On return ``scratch[2]`` holds the
+    normal facing the incident side.
+
+    Returns ``(status, max_weight, new_medium, side, interacts)``: EVENT_OK, EVENT_SIDE_MISMATCH
+    (``medium`` disagreed with the side hit; corrected) or EVENT_LEAK (an opaque interface met
+    from inside: nothing else is set, ``max_weight = inf``); the largest weight (``s0`` or
+    scalar, over channels) after the event; the medium entered; ``+1`` for a reflection, ``-1``
+    for a refraction (the side of the outgoing ray along the normal); False for an
+    index-matched passage, which does not count as an interaction.
+    """
+    media_index, opaque, dispersive = media
+    pol, has_pol, nonpol, has_nonpol = weights
+    coef, eta, normal, s_axis = scratch
+    k_channels = media_index.shape[1]
+    # ---- side and media: incident medium n1 by the side hit, transmitted medium n2
+    cos_up = d[0] * n_up[0] + d[1] * n_up[1] + d[2] * n_up[2]
+    from_above = cos_up < 0.0
+    here = j if from_above else j + 1  # the medium the photon is in, by the side it hit
+    status = EVENT_OK if here == medium else EVENT_SIDE_MISMATCH
+    if opaque[j] and not from_above:
+        return EVENT_LEAK, np.inf, medium, 0.0, False
+    sign = 1.0 if from_above else -1.0
+    for q in range(3):
+        normal[q] = sign * n_up[q]  # faces the incident side
+    ci = abs(cos_up)  # cos theta_i
+    other = j + 1 if from_above else j
+    matched = True
+    for k in range(k_channels):
+        eta[k] = media_index[other, k] / media_index[here, k]
+        matched = matched and eta[k] == 1.0
+    # ---- Fresnel: reflection Mueller coefficients (a, b, c, s) per channel
+    p = 0.0
+    for k in range(k_channels):
+        if k == 0 or dispersive[j]:
+            a, b, c, s = mueller_reflect_scalar(ci, eta[k], s3_sign)
+        coef[k, 0], coef[k, 1], coef[k, 2], coef[k, 3] = a, b, c, s
+        p += 0.5 * a  # R = (F_s + F_p) / 2
+    p /= k_channels
+    # ---- event choice: reflect with probability p, else refract
+    eta_real = eta[0].real
+    if (opaque[j] and from_above) or (1.0 - ci * ci) >= eta_real * eta_real:
+        p = 1.0  # reflect only: conductor/mirror below, or total internal reflection
+    elif 0.0 < p < 1.0:
+        p = min(max(p, p_min), 1.0 - p_min)
+    reflect_here = u < p
+    weight = 1.0 / p if reflect_here else 1.0 / (1.0 - p)
+    # ---- Mueller update: rotate into the s-p frame of the plane of incidence, apply M / p
+    # (or M / (1 - p)); the scalar weight by R / p (or T / (1 - p))
+    plane_of_incidence_axis_scalar(d, normal, ex, s_axis)
+    c2, s2 = frame_rotation_scalar(ex, s_axis, d)
+    w_max = 0.0
+    for k in range(k_channels):
+        a, b, c, s = coef[k, 0], coef[k, 1], coef[k, 2], coef[k, 3]
+        if not reflect_here:
+            a, b, c, s = mueller_refract_scalar(0.5 * (a + b), 0.5 * (a - b))
+        a, b, c, s = a * weight, b * weight, c * weight, s * weight
+        if has_pol:
+            apply_event_scalar(pol[row, k], c2, s2, a, b, c, s, pol[row, k])
+            w_max = max(w_max, pol[row, k, 0, 0])
+        if has_nonpol:  # A = F_s + F_p = 2R (reflection) or T_s + T_p = 2(1 - R)
+            nonpol[row, k] *= 0.5 * a
+            w_max = max(w_max, nonpol[row, k])
+    # ---- new direction and frame: s axis as the new frame axis, mirror or Snell direction,
+    # the medium entered
+    ex[0], ex[1], ex[2] = s_axis[0], s_axis[1], s_axis[2]
+    if reflect_here:
+        reflect_scalar(d, normal, new_d)
+        return status, w_max, here, 1.0, True
+    refract_scalar(d, normal, eta_real, new_d)
+    return status, w_max, other, -1.0, not matched
 
 
 # indices into trace_loop's ``tally``
