@@ -219,8 +219,10 @@ def _scratch(name, shape):
     return buf[: shape[0]]
 
 
-def _launch(setup: TraceSetup, stack, n: int, rng):
-    """The chunk's photons above the stack, and their weights ``(pol (n, K, 4, m) | None, nonpol (n, K) | None)``."""
+def launch_beams(setup: TraceSetup, n: int, rng):
+    """The chunk's incident directions, frame axes and weights (any random azimuth drawn from
+    ``rng``): ``(d, ex, ca, sa, pol (n, K, 4, m) | None, nonpol (n, K) | None)``, ``ca, sa`` the
+    cosine and sine of each photon's azimuth rotation."""
     d0 = incident_direction(setup.theta_deg)
     ex0 = xy_axis(d0)
     d = np.broadcast_to(d0, (n, 3)).copy()
@@ -231,12 +233,6 @@ def _launch(setup: TraceSetup, stack, n: int, rng):
         d, ex = _rotate_z(d, ca, sa), _rotate_z(ex, ca, sa)
     else:
         ca, sa = np.ones(n), np.zeros(n)
-    half = 0.5 * stack.size * setup.start_fraction
-    target = np.column_stack([rng.uniform(-half, half, n), rng.uniform(-half, half, n), np.zeros(n)])
-    z0 = stack.interfaces[0].z_max + 1.0
-    pos = target - d * (z0 / -d[:, 2:3])
-    if stack.periodic:  # start above the patch itself: the tiled surface is infinite
-        pos[:, :2] = (pos[:, :2] + 0.5 * stack.size) % stack.size - 0.5 * stack.size
     k = setup.n_channels
     pol = None
     if setup.pol_columns:
@@ -251,6 +247,18 @@ def _launch(setup: TraceSetup, stack, n: int, rng):
     if setup.nonpol:
         nonpol = _scratch("nonpol", (n, k))
         nonpol.fill(1.0)
+    return d, ex, ca, sa, pol, nonpol
+
+
+def _launch(setup: TraceSetup, stack, n: int, rng):
+    """The chunk's photons above the stack, and their weights ``(pol (n, K, 4, m) | None, nonpol (n, K) | None)``."""
+    d, ex, ca, sa, pol, nonpol = launch_beams(setup, n, rng)
+    half = 0.5 * stack.size * setup.start_fraction
+    target = np.column_stack([rng.uniform(-half, half, n), rng.uniform(-half, half, n), np.zeros(n)])
+    z0 = stack.interfaces[0].z_max + 1.0
+    pos = target - d * (z0 / -d[:, 2:3])
+    if stack.periodic:  # start above the patch itself: the tiled surface is infinite
+        pos[:, :2] = (pos[:, :2] + 0.5 * stack.size) % stack.size - 0.5 * stack.size
     photons = Photons(
         pos=pos, d=d, ex=ex, medium=np.zeros(n, np.int64), nint=np.zeros(n, np.int64), passes=np.zeros(n, np.int64),
         wraps=np.zeros(n, np.int64), ca=ca, sa=sa, id=np.arange(n),
@@ -791,6 +799,12 @@ def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, co
                stack.interfaces[-1].z_min, setup.max_interactions, COHERENT_CASTS, exit_side, exit_step, exit_d, exit_ex,
                exit_nint, tally)
     scene.check("rtcIntersect16" if PACKET_CASTS else "rtcIntersect1")
+    record_tally(setup, tally, counters, out)
+    record_exits(exits, exit_side, exit_step, exit_d, exit_ex, exit_nint, ph.ca, ph.sa)
+
+
+def record_tally(setup: TraceSetup, tally, counters: dict, out: ChunkSums):
+    """Add a compiled loop's ``tally`` (indices ``T_*``) to a chunk's counters and diagnostics."""
     for key, index in (("missed", T_MISSED), ("lost_sideways", T_LOST), ("sensor_up", T_UP), ("absorbed", T_ABSORBED),
                        ("bounce_capped", T_CAPPED), ("leaked", T_LEAKED)):
         counters[key] += int(tally[index])
@@ -800,10 +814,15 @@ def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, co
     out.side_mismatch += int(tally[T_MISMATCH])
     out.wraps += int(tally[T_WRAPS])
     out.max_interactions_seen = max(out.max_interactions_seen, int(tally[T_MAX_SEEN]))
+
+
+def record_exits(exits: "_Exits", exit_side, exit_step, exit_d, exit_ex, exit_nint, ca, sa):
+    """Add a compiled loop's exits (per photon id: side ``EXIT_*``, step, direction, frame axis,
+    interaction count) to ``exits``, by step then launch order; ``ca, sa``: the launch azimuths."""
     for side, code in (("up", EXIT_UP), ("down", EXIT_DOWN)):
         rows = np.nonzero(exit_side == code)[0]
         rows = rows[np.argsort(exit_step[rows], kind="stable")]
-        exits.add(side, Photons(d=exit_d[rows], ex=exit_ex[rows], nint=exit_nint[rows], ca=ph.ca[rows], sa=ph.sa[rows],
+        exits.add(side, Photons(d=exit_d[rows], ex=exit_ex[rows], nint=exit_nint[rows], ca=ca[rows], sa=sa[rows],
                                 id=rows), np.ones(len(rows), bool))
 
 
@@ -820,9 +839,7 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
     exits = _Exits()
     ph, pol, nonpol = _launch(setup, stack, n, rng)
     k = setup.n_channels
-    media = setup.media_index
-    # interfaces whose relative index varies over the channels; elsewhere one channel serves all
-    dispersive = np.any(media[:-1] != media[:-1, :1], axis=1) | np.any(media[1:] != media[1:, :1], axis=1)
+    dispersive = dispersive_interfaces(setup.media_index)
     trace = _trace_compiled if CAST_BACKEND == "embree_c" else _trace_wavefront
     trace(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, counters, exits)
     counters["hit"] = n - counters["missed"]
@@ -831,6 +848,12 @@ def trace_chunk(setup: TraceSetup, stack, n: int, rng, into: ChunkSums | None = 
     _bin_exits(setup, exits, out, k, pol, nonpol)
     out.trace_s += time.perf_counter() - t_start
     return out
+
+
+def dispersive_interfaces(media_index):
+    """Per interface: does its relative index vary over the channels (elsewhere one channel serves all)?"""
+    media = media_index
+    return np.any(media[:-1] != media[:-1, :1], axis=1) | np.any(media[1:] != media[1:, :1], axis=1)
 
 
 def _accumulate(store: dict, key, values):
