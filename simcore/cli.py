@@ -67,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="photons per seeded chunk (default 65536; the random stream depends on it)")
     r.add_argument("--batch-images", action="store_true",
                    help="also write batches.npz: S0 images of the 8 independent batches (for intervals)")
+    r.add_argument("--model", default="heightfield",
+                   help="transport model: heightfield (meshes traced, the default) | smith (position-free Smith walk)")
 
     t = sub.add_parser("table", help="write the sensor of a run as a long CSV table")
     t.add_argument("dir", help="run directory (holds summary.json and sensor.exr)")
@@ -103,7 +105,7 @@ def _dispatch(args) -> int:
             theta_deg=args.theta, photons=args.photons, seed=args.seed, mueller=args.mueller,
             lower_sensor=args.lower_sensor, polarisation=args.polarisation, workers=args.workers,
             tolerance=args.tolerance, progress=sys.stderr.isatty(), max_interactions=args.max_interactions,
-            batch_images=args.batch_images,
+            batch_images=args.batch_images, model=args.model,
             **({"chunk_photons": args.chunk_photons} if args.chunk_photons is not None else {}),
         )
         opts.validate()

@@ -30,8 +30,14 @@ from .plan import Plan
 from .scene import Scene
 from .sensor import brdf_images
 from .surfaces.heightfield import HeightfieldSpec
+from . import smith
+from . import tracer
 from .surfaces.stack import LayerStack
-from .tracer import TERMINAL, ChunkSums, SparseRows, TraceSetup, trace_chunk, warm_up
+from .tracer import TERMINAL, ChunkSums, SparseRows, TraceSetup
+
+#: the transport models of ``--model``: the brute-force heightfield tracer (:mod:`simcore.tracer`)
+#: and the position-free Smith walk (:mod:`simcore.smith`, docs/smith_model.md)
+MODELS = ("heightfield", "smith")
 
 CHUNK_PHOTONS = 1 << 16
 SUM_SLOTS = 8
@@ -67,6 +73,9 @@ class RunOptions:
     max_interactions: int = 256
     #: also write batches.npz: the S0 images of the SUM_SLOTS independent batches
     batch_images: bool = False
+    #: the transport model, one of MODELS: "heightfield" (meshes traced with Embree) or "smith"
+    #: (position-free walk through Smith microsurfaces, no mesh)
+    model: str = "heightfield"
 
     def validate(self):
         if isinstance(self.theta_deg, bool) or not isinstance(self.theta_deg, (int, float)) or not np.isfinite(self.theta_deg) or not 0.0 <= self.theta_deg < 90.0:
@@ -85,6 +94,8 @@ class RunOptions:
             raise InputError("--chunk-photons", f"{self.chunk_photons!r}", f"1..{MAX_PHOTONS:g}")
         if not 1 <= self.max_interactions <= 100000:
             raise InputError("max_interactions", f"{self.max_interactions!r}", "1..100000")
+        if self.model not in MODELS:
+            raise InputError("--model", f"{self.model!r}", ", ".join(MODELS))
 
 
 @dataclass(frozen=True)
@@ -145,6 +156,15 @@ def chunk_sizes(photons: int, chunk: int) -> list[int]:
 _WORKER = {}
 
 
+def model_functions(stack):
+    """``(warm_up, trace_chunk)`` of the model that traces ``stack``: a
+    :class:`~simcore.smith.SmithStack` is walked by :mod:`simcore.smith`, a
+    :class:`~simcore.surfaces.stack.LayerStack` traced by :mod:`simcore.tracer`."""
+    if isinstance(stack, smith.SmithStack):
+        return smith.warm_up, smith.trace_chunk
+    return tracer.warm_up, tracer.trace_chunk
+
+
 def _worker_init(stack, setup, progress_counter):
     _WORKER["stack"] = stack  # inherited (fork) with its Embree scene; rebuilt lazily after a pickle
     _WORKER["setup"] = setup
@@ -161,7 +181,7 @@ def _trace_slot(args, total: ChunkSums | None = None):
         total.reset()
     for c, n in chunks:
         rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(c,))))
-        trace_chunk(setup, stack, n, rng, into=total)
+        model_functions(stack)[1](setup, stack, n, rng, into=total)
         if counter is not None:
             with counter.get_lock():
                 counter.value += n
@@ -175,7 +195,8 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     With ``keep_batches`` the returned sums carry ``batches``: :func:`batch_s0` of every non-empty
     slot, in slot order.
 
-    The stack (built from the heightfield ``specs`` unless given) gets its Embree scene and
+    The stack (built from the heightfield ``specs`` unless given; a
+    :class:`~simcore.smith.SmithStack` is walked by the Smith model) gets its Embree scene and
     the compiled kernels are loaded once here (:func:`~simcore.tracer.warm_up`, timed as
     ``setup_s``); forked workers inherit both (copy-on-write) instead of rebuilding them.
     """
@@ -187,7 +208,7 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     workers = max(1, min(workers, len(tasks)))
     stack = stack if stack is not None else LayerStack(specs)
     t_setup = time.perf_counter()
-    warm_up(setup, stack)
+    model_functions(stack)[0](setup, stack)
     setup_s = time.perf_counter() - t_setup
     bar = _progress_bar(photons, progress)
     results = {}
@@ -289,11 +310,18 @@ def package_versions() -> dict:
 
 
 def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
-    """Trace ``scene`` as ``plan`` says (after any pilot) with ``options``; write nothing."""
+    """Trace ``scene`` as ``plan`` says (after any pilot) with ``options``; write nothing.
+
+    ``options.model`` selects the transport: the heightfield tracer builds the layers' meshes;
+    the Smith walk builds none (``summary["mesh"]`` is then None, and the casts it reports are
+    facet events)."""
     options.validate()
     t_total = time.perf_counter()
-    specs = heightfield_specs(scene)
-    stack = LayerStack(specs)
+    if options.model == "smith":
+        specs, stack = None, smith.SmithStack.from_scene(scene)
+    else:
+        specs = heightfield_specs(scene)
+        stack = LayerStack(specs)
     setup = trace_setup(scene, plan, options)
     workers = options.workers or os.cpu_count() or 1
     t_trace = time.perf_counter()
@@ -310,11 +338,12 @@ def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
         "theta_deg": float(options.theta_deg),
         "photons": int(options.photons),
         "seed": int(options.seed),
+        "model": options.model,
         "wavelengths_nm": list(plan.wavelengths_nm),
         "plan": plan.to_dict(),
         "counters": dict(sums.counters),
         "energy": energy_split(sums, n_hit, len(plan.wavelengths_nm)),
-        "mesh": {
+        "mesh": None if specs is None else {
             "size": specs[0].size,
             "resolutions": [s.resolution for s in specs],
             "waves": specs[0].waves,
@@ -322,11 +351,11 @@ def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
             "z_offsets": [itf.z_offset for itf in stack.interfaces],
         },
         "sensor": {"resolution": scene.sensor.resolution, "frame": "xy", "lower": plan.lower_sensor},
-        "diagnostics": {"side_mismatch": sums.side_mismatch, "edge_wraps": sums.wraps, "periodic_patch": stack.periodic, "max_interactions_seen": sums.max_interactions_seen,
+        "diagnostics": {"side_mismatch": sums.side_mismatch, "edge_wraps": sums.wraps, "periodic_patch": None if specs is None else stack.periodic, "max_interactions_seen": sums.max_interactions_seen,
                         "max_interactions": options.max_interactions},
         "timing": {
             "total_s": None,
-            "mesh_s": stack.mesh_s,
+            "mesh_s": 0.0 if specs is None else stack.mesh_s,
             "trace_s": trace_s,
             "setup_s": sums.setup_s,
             "photon_trace_s": sums.trace_s,
