@@ -287,30 +287,51 @@ def warm_up(setup: TraceSetup, stack: SmithStack):
     trace_chunk(setup, stack, 64, np.random.default_rng(0))
 
 
+@dataclass
+class Walks:
+    """The photons of one :func:`walk`, per launch row: how each ended and what it carries."""
+
+    exit_side: np.ndarray  # (n,) EXIT_UP, EXIT_DOWN, or 0 (absorbed, capped)
+    exit_nint: np.ndarray  # (n,) interactions (scattering order; index-matched passages excluded)
+    exit_d: np.ndarray  # (n, 3) final direction
+    exit_ex: np.ndarray  # (n, 3) final frame axis
+    pol: np.ndarray | None  # (n, K, 4, m) polarised states (the tracer's per-thread scratch)
+    nonpol: np.ndarray | None  # (n, K) non-polarised weights (likewise)
+    ca: np.ndarray  # (n,) cosine and sine of each launch azimuth
+    sa: np.ndarray
+    tally: np.ndarray  # the counters of walk_loop (indices T_*)
+
+
+def walk(setup: TraceSetup, stack: SmithStack, n: int, rng) -> Walks:
+    """Launch ``n`` photons as the heightfield tracer does (:func:`~simcore.tracer.launch_beams`)
+    and walk them (:func:`walk_loop`); the weight arrays are reused by the next call in the thread."""
+    check_kernel_cache()
+    d, ex, ca, sa, pol, nonpol = launch_beams(setup, n, rng)
+    media = setup.media_index
+    matched = np.all(media[:-1] == media[1:], axis=1)
+    w = Walks(exit_side=np.zeros(n, np.int8), exit_nint=np.zeros(n, np.int64), exit_d=np.zeros((n, 3)),
+              exit_ex=np.zeros((n, 3)), pol=pol, nonpol=nonpol, ca=ca, sa=sa, tally=np.zeros(12, np.int64))
+    walk_loop(rng, d, ex, stack.alphas, matched, (media, setup.opaque, dispersive_interfaces(media)),
+              mueller_module.STOKES_S3_SIGN, P_MIN, _NO_STATE if pol is None else pol, pol is not None,
+              _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None, setup.max_interactions, w.exit_side,
+              w.exit_d, w.exit_ex, w.exit_nint, w.tally)
+    return w
+
+
 def trace_chunk(setup: TraceSetup, stack: SmithStack, n: int, rng, into: ChunkSums | None = None) -> ChunkSums:
     """Walk ``n`` photons; add their sums (sensors, energy, counters, timings) to ``into`` (a new
     :class:`~simcore.tracer.ChunkSums` when None) and return it.  ``casts`` counts facet events."""
     t_start = time.perf_counter()
-    check_kernel_cache()
     out = into if into is not None else ChunkSums()
     counters = {key: 0 for key in COUNTERS}
     counters["launched"] = n
-    d, ex, ca, sa, pol, nonpol = launch_beams(setup, n, rng)
-    media = setup.media_index
-    matched = np.all(media[:-1] == media[1:], axis=1)
-    exit_side, exit_nint = np.zeros(n, np.int8), np.zeros(n, np.int64)
-    exit_d, exit_ex = np.zeros((n, 3)), np.zeros((n, 3))
-    tally = np.zeros(12, np.int64)
-    walk_loop(rng, d, ex, stack.alphas, matched, (media, setup.opaque, dispersive_interfaces(media)),
-              mueller_module.STOKES_S3_SIGN, P_MIN, _NO_STATE if pol is None else pol, pol is not None,
-              _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None, setup.max_interactions, exit_side, exit_d,
-              exit_ex, exit_nint, tally)
-    record_tally(setup, tally, counters, out)
+    w = walk(setup, stack, n, rng)
+    record_tally(setup, w.tally, counters, out)
     exits = _Exits()
-    record_exits(exits, exit_side, np.zeros(n, np.int64), exit_d, exit_ex, exit_nint, ca, sa)
+    record_exits(exits, w.exit_side, np.zeros(n, np.int64), w.exit_d, w.exit_ex, w.exit_nint, w.ca, w.sa)
     counters["hit"] = n - counters["missed"]
     for key in COUNTERS:
         out.counters[key] += counters[key]
-    _bin_exits(setup, exits, out, setup.n_channels, pol, nonpol)
+    _bin_exits(setup, exits, out, setup.n_channels, w.pol, w.nonpol)
     out.trace_s += time.perf_counter() - t_start
     return out
