@@ -335,3 +335,29 @@ def trace_chunk(setup: TraceSetup, stack: SmithStack, n: int, rng, into: ChunkSu
     _bin_exits(setup, exits, out, setup.n_channels, w.pol, w.nonpol)
     out.trace_s += time.perf_counter() - t_start
     return out
+
+
+# ----------------------------------------------------------------------------- validation helpers
+def stack_walks(etas, alphas, theta_deg: float, n: int, seed: int, random_azimuth: bool = True,
+                max_interactions: int = 256, channels: int = 1) -> Walks:
+    """:func:`walk` of ``n`` photons (polarised Stokes and non-polarised, unpolarised input) on
+    the stack of vacuum over the media ``etas`` (one complex index per medium, top first; the
+    bottom one opaque when it absorbs) with Beckmann roughness ``alphas`` (a number or
+    ``(alpha_x, alpha_y)`` per interface), every channel alike; seeded with ``seed``."""
+    media = np.array([[1.0 + 0j] * channels] + [[complex(e)] * channels for e in etas])
+    opaque = np.array([False] * (len(etas) - 1) + [complex(etas[-1]).imag != 0.0])
+    setup = TraceSetup(theta_deg=theta_deg, n_channels=channels, media_index=media, opaque=opaque, pol_columns=1,
+                       nonpol=True, random_azimuth=random_azimuth, lower_sensor=True, sensor_resolution=16,
+                       max_interactions=max_interactions)
+    stack = SmithStack(np.array([a if isinstance(a, tuple) else (a, a) for a in alphas], float))
+    return walk(setup, stack, n, np.random.default_rng(seed))
+
+
+def exit_fraction(w: Walks, side: int, orders, mode: str = "nonpol") -> tuple[float, float]:
+    """Mean and standard error over the photons of ``w`` of the weight (channel 0; ``mode``
+    "nonpol" or "pol" for ``s0``) that left on ``side`` (EXIT_UP, EXIT_DOWN) after a number of
+    events in ``orders`` (3 stands for 3 or more)."""
+    weight = w.nonpol[:, 0] if mode == "nonpol" else w.pol[:, 0, 0, 0]
+    sel = (w.exit_side == side) & np.isin(np.minimum(w.exit_nint, 3), orders)
+    x = np.where(sel, weight, 0.0)
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x)))

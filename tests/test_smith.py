@@ -33,28 +33,15 @@ Z = 4.0
 GOLD_540 = complex(0.42, 2.35)  # a conductor index (gold near 540 nm); any complex index serves
 
 
-def interface_setup(etas, theta_deg, opaque_bottom=False, random_azimuth=True, max_interactions=256, channels=1):
-    """A TraceSetup for vacuum over media ``etas`` (one index per medium below each interface)."""
-    media = np.array([[1.0 + 0j] * channels] + [[complex(e)] * channels for e in etas])
-    opaque = np.array([False] * (len(etas) - 1) + [opaque_bottom])
-    return TraceSetup(theta_deg=theta_deg, n_channels=channels, media_index=media, opaque=opaque, pol_columns=1,
-                      nonpol=True, random_azimuth=random_azimuth, lower_sensor=True, sensor_resolution=16,
-                      max_interactions=max_interactions)
+walks = smith.stack_walks
+fraction = smith.exit_fraction
 
 
-def walks(etas, alphas, theta_deg, n, seed, **kw):
-    opaque = complex(etas[-1]).imag != 0.0
-    setup = interface_setup(etas, theta_deg, opaque_bottom=opaque, **kw)
-    stack = smith.SmithStack(np.array([a if isinstance(a, tuple) else (a, a) for a in alphas], float))
-    return smith.walk(setup, stack, n, np.random.default_rng(seed))
-
-
-def fraction(w, side, orders, mode="nonpol"):
-    """Mean and standard error over photons of the weight leaving on ``side`` with an order in ``orders``."""
-    weight = w.nonpol[:, 0] if mode == "nonpol" else w.pol[:, 0, 0, 0]
-    sel = (w.exit_side == side) & np.isin(np.minimum(w.exit_nint, 3), orders)
-    x = np.where(sel, weight, 0.0)
-    return x.mean(), x.std(ddof=1) / math.sqrt(len(x))
+def interface_setup(etas, theta_deg, random_azimuth=True):
+    """The TraceSetup of a sensor run: vacuum over the media ``etas``, one channel."""
+    media = np.array([[1.0 + 0j]] + [[complex(e)] for e in etas])
+    return TraceSetup(theta_deg=theta_deg, n_channels=1, media_index=media, opaque=np.zeros(len(etas), bool),
+                      pol_columns=1, nonpol=True, random_azimuth=random_azimuth, lower_sensor=True, sensor_resolution=16)
 
 
 # ----------------------------------------------------------------------------- single scattering
