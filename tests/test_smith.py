@@ -212,3 +212,13 @@ def test_heightfield_runs_record_their_model():
     scene = make_scene([{"material": "dielectric", "ior": 1.5, "roughness": 0.5}])
     s = run_scene(scene, RunOptions(theta_deg=30.0, photons=2000, workers=1))
     assert s["model"] == "heightfield" and s["mesh"] is not None
+
+
+def test_mueller_run_first_column_equals_stokes_run_and_lower_sensor_is_recorded():
+    scene = make_scene(COAT_ON_GOLD[:1] + [{"material": "dielectric", "ior": 2.4, "roughness": 0.5}])
+    runs = [run_scene(scene, RunOptions(theta_deg=50.0, photons=8000, seed=3, workers=1, model="smith", mueller=m,
+                                        lower_sensor=True)) for m in (False, True)]
+    stokes, mueller = (r["_images"] for r in runs)
+    np.testing.assert_allclose(mueller["up"]["pol"][..., :, 0], stokes["up"]["pol"][..., :, 0], rtol=1e-10, atol=1e-12)
+    e = runs[0]["energy"]["nonpol"]
+    assert e["T_single"][0] + e["T_multi"][0] > 0.5 and "down" in stokes
