@@ -18,6 +18,8 @@ import csv
 import math
 from pathlib import Path
 
+import pandas as pd
+
 from simcore.materials import MIRROR_ETA
 from simcore.reference.microfacet import directional_albedo
 from simcore.smith import exit_fraction, stack_walks
@@ -80,10 +82,7 @@ def main():
     print(f"{len(zs)} entries, max |z| = {max(zs):.2f}, {sum(z > 3 for z in zs)} beyond 3, {sum(z > 2 for z in zs)} beyond 2 "
           f"(expected by chance: {0.0027 * len(zs):.2f} and {0.0455 * len(zs):.1f})")
     if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.writer(f)
-            writer.writerow(header)
-            writer.writerows(table)
+        pd.DataFrame(table, columns=header).to_csv(args.csv, index=False)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from simcore.analysis.answer import CellSpec, Targets, entry_answer
 from simcore.run import RunOptions, run_scene
@@ -72,10 +73,7 @@ def main():
         print(f"Spearman rank correlation of max ADM over {len(out)} entries: "
               f"{spearman([r[2] for r in out], [r[6] for r in out]):.3f}")
     if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(header)
-            w.writerows(out)
+        pd.DataFrame(out, columns=header).to_csv(args.csv, index=False)
 
 
 if __name__ == "__main__":
