@@ -69,11 +69,11 @@ def main():
         out.append(row)
         print(f"{row[0]:6s} {row[1]:5.0f} {row[2]:10.4f} [{row[3]:.4f}, {row[4]:.4f}] {row[6]:10.4f} [{row[7]:.4f}, "
               f"{row[8]:.4f}] {row[5]:8.1f} {row[16]:10d} {row[13]:11.1f} {row[14]:8.4f} {row[15]:8.4f}", flush=True)
-    if len(out) > 2:
-        print(f"Spearman rank correlation of max ADM over {len(out)} entries: "
-              f"{spearman([r[2] for r in out], [r[6] for r in out]):.3f}")
     if args.csv:
         pd.DataFrame(out, columns=header).to_csv(args.csv, index=False)
+    if len(out) > 2:
+        rho = spearman([r[2] for r in out], [r[6] for r in out])
+        print(f"Spearman rank correlation of max ADM over {len(out)} entries: {rho:.3f}")
 
 
 if __name__ == "__main__":
