@@ -138,29 +138,72 @@ def sample_height(wx, wy, wz, h, ax, ay, u):
 
 
 @njit(cache=True, inline="always")
+def _erfinv_approx(x):
+    """Inverse error function to ~1e-7 relative (M. Giles, "Approximating the erfinv function",
+    GPU Computing Gems, 2011, single-precision branch): a starting point only."""
+    w = -math.log(max((1.0 - x) * (1.0 + x), 1e-300))
+    if w < 5.0:
+        w -= 2.5
+        p = 2.81022636e-08
+        p = 3.43273939e-07 + p * w
+        p = -3.5233877e-06 + p * w
+        p = -4.39150654e-06 + p * w
+        p = 0.00021858087 + p * w
+        p = -0.00125372503 + p * w
+        p = -0.00417768164 + p * w
+        p = 0.246640727 + p * w
+        p = 1.50140941 + p * w
+    else:
+        w = math.sqrt(w) - 3.0
+        p = -0.000200214257
+        p = 0.000100950558 + p * w
+        p = 0.00134934322 + p * w
+        p = -0.00367342844 + p * w
+        p = 0.00573950773 + p * w
+        p = -0.0076224613 + p * w
+        p = 0.00943887047 + p * w
+        p = 1.00167406 + p * w
+        p = 2.83297682 + p * w
+    return p * x
+
+
+@njit(cache=True, inline="always")
 def _visible_slope_x(cos_t, sin_t, u):
     """Slope ``x`` of the unit-roughness Beckmann slopes visible from ``theta`` (the marginal of
-    ``max(0, cos - x sin) exp(-x^2 - y^2)``, ``x < cot theta``) at CDF value ``u``: safeguarded
-    Newton iterations in double precision.  Returns NaN when no facet is visible."""
+    ``max(0, cos - x sin) exp(-x^2 - y^2)``, ``x < cot theta``) at CDF value ``u``.
+
+    Safeguarded Newton iterations on the CDF in double precision (to 1e-12 of the projected
+    area, or a step below 1e-13), from the approximate inverse of W. Jakob's Mitsuba renderer
+    (``b = erf(cot) - (1 + erf(cot)) (1 - u)^fit(theta)`` in the erf domain), so that one or two
+    steps usually suffice.  Returns NaN when no facet is visible."""
     cot = cos_t / sin_t if sin_t > 0.0 else np.inf
     # unnormalised CDF: F(x) = sin/(2 sqrt pi) exp(-x^2) + cos/2 erfc(-x); F(cot) = projected area
-    area = 0.5 * _INV_SQRT_PI * sin_t * math.exp(-cot * cot) + 0.5 * cos_t * math.erfc(-cot)
+    erfc_cot = math.erfc(-cot)  # 1 + erf(cot)
+    area = 0.5 * _INV_SQRT_PI * sin_t * math.exp(-cot * cot) + 0.5 * cos_t * erfc_cot
     if not area > 1e-300:
         return np.nan
     target = u * area
     lo, hi = min(cot, 0.0) - 8.0, min(cot, 8.0)  # F below lo, and above 8, is below 1e-27 of the area
-    x = min(max(0.0, lo), hi) if cot > 0.0 else cot - 0.5
+    theta = math.atan2(sin_t, cos_t)
+    fit = 1.0 + theta * (-0.876 + theta * (0.4265 - 0.0594 * theta))
+    c = erfc_cot - 1.0
+    x = _erfinv_approx(c - (1.0 + c) * (1.0 - u) ** fit)
+    if not lo < x < hi:
+        x = 0.5 * (lo + hi)
     for _ in range(100):
-        f = 0.5 * _INV_SQRT_PI * sin_t * math.exp(-x * x) + 0.5 * cos_t * math.erfc(-x) - target
+        e = math.exp(-x * x)
+        f = 0.5 * _INV_SQRT_PI * sin_t * e + 0.5 * cos_t * math.erfc(-x) - target
+        if abs(f) <= 1e-12 * area:
+            return x
         if f > 0.0:
             hi = x
         else:
             lo = x
-        df = _INV_SQRT_PI * math.exp(-x * x) * (cos_t - sin_t * x)
+        df = _INV_SQRT_PI * e * (cos_t - sin_t * x)
         x_new = x - f / df if df > 0.0 else 0.5 * (lo + hi)
         if not lo < x_new < hi:
             x_new = 0.5 * (lo + hi)
-        if abs(x_new - x) <= 1e-12 * (1.0 + abs(x)) or hi - lo <= 1e-14 * (1.0 + abs(x)):
+        if abs(x_new - x) <= 1e-13 * (1.0 + abs(x)):
             return x_new
         x = x_new
     return x
