@@ -1,7 +1,8 @@
 """The simulation engine: a scene, a plan and run options -> a :class:`RunResult`.
 
-:func:`simulate` is the one entry point: it builds the scene's layer stack, traces the photons
-(:func:`trace_photons`) and returns the summary, the BRDF images and the batch sums; it writes no
+:func:`simulate` is the one entry point: it builds the scene's layer stack (the heightfield
+meshes, or for ``RunOptions.model = "smith"`` the mesh-free :class:`~simcore.smith.SmithStack`),
+traces the photons (:func:`trace_photons`) and returns the summary, the BRDF images and the batch sums; it writes no
 file (``simcore run`` is :func:`simcore.run.run_scene`: the pilot, :func:`simulate` and the
 output files).  The ellipsometer runner (:mod:`simcore.ellipsometry.runner`) and the SCATMECH
 comparison (:mod:`simcore.analysis.scatmech_compare`) use the same building blocks
