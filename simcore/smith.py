@@ -380,7 +380,7 @@ def trace_chunk(setup: TraceSetup, stack: SmithStack, n: int, rng, into: ChunkSu
     return out
 
 
-# ----------------------------------------------------------------------------- validation helpers
+# ----------------------------------------------------------------------------- for validation
 def stack_walks(etas, alphas, theta_deg: float, n: int, seed: int, random_azimuth: bool = True,
                 max_interactions: int = 256, channels: int = 1) -> Walks:
     """:func:`walk` of ``n`` photons (polarised Stokes and non-polarised, unpolarised input) on
