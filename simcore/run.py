@@ -19,7 +19,7 @@ from .errors import InputError
 from .pilot import apply_pilot
 from .plan import Plan, make_plan
 from .scene import Scene
-from .sensor import exr_channels, write_exr
+from .sensor import batch_images, exr_channels, write_exr
 
 __all__ = ["RunOptions", "package_versions", "prepare_output_dir", "run_scene", "write_batches", "write_json"]
 
@@ -63,21 +63,9 @@ def run_scene(scene: Scene, opts: RunOptions, out_dir=None, plan: Plan | None = 
 
 
 def write_batches(path, batches, resolution: int, n_wavelengths: int):
-    """``batches.npz``: per batch the S0 BRDF images (upper sensor, all orders) and N_hit.
-
-    Arrays ``pol``, ``nonpol``: ``(B, R, R, K)`` float32, each batch normalised like
-    ``sensor.exr`` (weight sum / (N_hit,b * pixel area)), a collapsed traced channel broadcast
-    to the K wavelengths; ``n_hit``: ``(B,)``.  The N_hit-weighted mean of the batches is the
-    run's own image (to float32 rounding).
-    """
-    n_hit = np.array([b[0] for b in batches], np.int64)
-    arrays = {"n_hit": n_hit}
-    area = (2.0 / resolution) ** 2
-    for i, mode in ((1, "pol"), (2, "nonpol")):
-        if batches and batches[0][i] is not None:
-            imgs = np.stack([b[i] / (max(n, 1) * area) for n, b in zip(n_hit, batches)])
-            arrays[mode] = np.broadcast_to(imgs, imgs.shape[:3] + (n_wavelengths,)).astype(np.float32)
-    io.write_npz(path, **arrays)
+    """``batches.npz``: the arrays of :func:`simcore.sensor.batch_images` (per batch the S0 BRDF
+    images of the upper sensor, all orders, normalised like ``sensor.exr``, and N_hit)."""
+    io.write_npz(path, **batch_images(batches, resolution, n_wavelengths))
 
 
 def write_json(path, data):

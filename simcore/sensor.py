@@ -57,6 +57,24 @@ def brdf_images(sums, n_hit: int, resolution: int, wavelengths_nm, traced_channe
     return out
 
 
+def batch_images(batches, resolution: int, n_wavelengths: int) -> dict:
+    """The per-batch S0 BRDF images of a run (``RunResult.sums.batches`` of :mod:`simcore.engine`).
+
+    ``pol``, ``nonpol``: ``(B, R, R, K)`` float32, each batch normalised like ``sensor.exr``
+    (weight sum / (N_hit,b * pixel area)), a collapsed traced channel broadcast to the K
+    wavelengths (absent when the run did not carry that mode); ``n_hit``: ``(B,)``.  The
+    N_hit-weighted mean of the batches is the run's own image (to float32 rounding).
+    """
+    n_hit = np.array([b[0] for b in batches], np.int64)
+    arrays = {"n_hit": n_hit}
+    area = (2.0 / resolution) ** 2
+    for i, mode in ((1, "pol"), (2, "nonpol")):
+        if batches and batches[0][i] is not None:
+            imgs = np.stack([b[i] / (max(n, 1) * area) for n, b in zip(n_hit, batches)])
+            arrays[mode] = np.broadcast_to(imgs, imgs.shape[:3] + (n_wavelengths,)).astype(np.float32)
+    return arrays
+
+
 def exr_channels(images, wavelengths_nm) -> dict:
     """Flatten BRDF images into named float32 channels (see module docstring)."""
     ch = {}

@@ -498,3 +498,43 @@ def photons_to_answer(iv: MaxInterval, photons: int, rel_half_width: float = 0.2
         return UNREACHABLE_PHOTONS
     n = margin * min(need)
     return int(np.floor(n)) + 1 if n < UNREACHABLE_PHOTONS else UNREACHABLE_PHOTONS
+
+
+def clear_of(iv: MaxInterval, levels) -> bool:
+    """True when no level lies inside ``[low, high]`` (each level is decided: below ``low`` or
+    above ``high``); False for an empty or uninformative interval."""
+    if not (np.isfinite(iv.low) and np.isfinite(iv.high)):
+        return False
+    return all(not iv.low <= float(level) <= iv.high for level in levels)
+
+
+def photons_to_clear(iv: MaxInterval, photons: int, levels, margin: float = 1.2) -> int:
+    """Predicted total photons for ``[low, high]`` to exclude every level, from ``1/sqrt(N)``
+    scaling of the half-widths (the value held fixed, as in :func:`photons_to_answer`).
+
+    A level above the value is cleared when ``value + u s < level``:
+    ``N = photons (u / (level - value))^2``; one below it when ``value - l s > level``:
+    ``N = photons (l / (value - level))^2`` (``u = high - value``, ``l = value - low``,
+    ``s = sqrt(photons / N)``).  Returns the smallest integer above ``margin`` times the largest
+    of these over the levels inside the interval; ``photons`` when :func:`clear_of` holds;
+    :data:`UNREACHABLE_PHOTONS` when a level equals the value or a half-width is not finite.
+    """
+    if not photons > 0:
+        raise ValueError(f"photons must be > 0, got {photons}")
+    if not margin >= 1:
+        raise ValueError(f"margin must be >= 1, got {margin}")
+    if clear_of(iv, levels):
+        return int(photons)
+    v, u, l = iv.value, iv.high - iv.value, iv.value - iv.low
+    if not (np.isfinite(v) and np.isfinite(u) and np.isfinite(l)):
+        return UNREACHABLE_PHOTONS
+    need = [float(photons)]
+    for level in levels:
+        level = float(level)
+        if not iv.low <= level <= iv.high:
+            continue
+        if level == v:
+            return UNREACHABLE_PHOTONS
+        need.append(photons * ((u / (level - v)) if level > v else (l / (v - level))) ** 2)
+    n = margin * max(need)
+    return int(np.floor(n)) + 1 if n < UNREACHABLE_PHOTONS else UNREACHABLE_PHOTONS

@@ -66,7 +66,8 @@ def weighted_images(channel_sets, n_hit) -> dict:
     return out
 
 
-def _weighted_energy(energies, n_hit):
+def weighted_energy(energies, n_hit):
+    """The ``N_hit``-weighted mean of energy splits (``{mode: {key: [per wavelength]}}``)."""
     w = merge_weights(n_hit)
     out = {}
     for mode in energies[0]:
@@ -94,7 +95,7 @@ def merge_summaries(summaries, chunk_dirs=None) -> dict:
     merged["seed"] = seeds[0]
     merged["seeds"] = seeds
     merged["counters"] = {k: int(sum(s["counters"].get(k, 0) for s in summaries)) for k in first["counters"]}
-    merged["energy"] = _weighted_energy([s["energy"] for s in summaries], n_hit)
+    merged["energy"] = weighted_energy([s["energy"] for s in summaries], n_hit)
     timing = {}
     for key in ("total_s", "mesh_s", "trace_s", "setup_s", "photon_trace_s", "cast_s", "casts"):
         timing[key] = sum((s.get("timing", {}).get(key) or 0) for s in summaries)
