@@ -24,6 +24,7 @@ include: "workflow/rules/scatmech.smk"
 include: "workflow/rules/ellipsometry_common.smk"
 include: "workflow/rules/ellipsometry.smk"
 include: "workflow/rules/accuracy.smk"
+include: "workflow/rules/smith.smk"
 
 
 report: "workflow/report/workflow.rst"
@@ -40,4 +41,6 @@ rule all:
         rules.planner_decisions.output,
         rules.skip_savings.output,
         rules.realisation_table.output,
+        rules.smith_compare.output,
+        rules.decision_map.output,
     default_target: True

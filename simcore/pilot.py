@@ -203,12 +203,13 @@ def fast_verdict(bound: dict, tolerance: float) -> str | None:
     return None
 
 
-def apply_pilot(scene, plan: Plan, opts, fast: FastPilot | None = None) -> Plan:
+def apply_pilot(scene, plan: Plan, opts, fast: FastPilot | None = None, brute_photons: int | None = None) -> Plan:
     """Return ``plan`` with polarisation switched off when the pilot shows it is negligible.
 
     The fast model decides first (``fast``, default :class:`FastPilot`); the brute-force pilot
     runs only when its interval straddles ``opts.tolerance`` (or the fast model rejects the
-    scene: the reason is recorded).  ``Plan.pilot`` holds ``decided_by`` (the model),
+    scene: the reason is recorded), with ``brute_photons`` photons (default
+    :func:`pilot_photons` of the run's photons).  ``Plan.pilot`` holds ``decided_by`` (the model),
     ``decision``, ``bound`` (``{"quantity", "end", "value"}``: the end of the interval, or the
     brute-force ``max DM + 2 x noise floor``, the decision rests on), ``upper_bound``, and the
     records of the fast model (``fast``) and of the brute force (``brute_force``) where they ran.
@@ -241,7 +242,7 @@ def apply_pilot(scene, plan: Plan, opts, fast: FastPilot | None = None) -> Plan:
                   f"[{bound['low']:.4f}, {bound['high']:.4f}], upper end < tolerance {tol:g}; "
                   f"the non-polarised result stands in")
     else:
-        result = pilot_difference(pilot_scene, opts, pilot_photons(opts.photons))
+        result = pilot_difference(pilot_scene, opts, int(brute_photons or pilot_photons(opts.photons)))
         upper = result["max_dm"] + NOISE_MULTIPLIER * result["noise_floor"]
         decision = "skip polarisation" if np.isfinite(upper) and upper < tol else "keep polarisation"
         record.update(brute_force=result, decided_by=BRUTE_FORCE_MODEL, decision=decision, upper_bound=upper,

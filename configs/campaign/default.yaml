@@ -93,12 +93,30 @@ accuracy:             # what accuracy costs in time (workflow/rules/accuracy.smk
   sensor: 128
   grid: 32
   pilot: true
-  pilot_photons: 100000
+  pilot_photons: 100000   # the brute-force pilot (only where the fast model straddles)
   skip_photons: 50000
   skip_repeats: 3
-  theta_deg: 60.0     # the planner decisions and the exact-skip costs
-  tolerance: 0.01     # the planner's approximate-skip tolerance in the decisions table
+  theta_deg: 60.0     # the exact-skip costs
+  tolerances: [0.01, 0.05]   # the planner decisions: every campaign entry at each tolerance
+  fast_photons: 200000     # the fast model's first run per decision
+  fast_max_photons: 3200000   # its cap; a still straddling interval goes to the brute-force pilot
   runtime_min: 120
+smith:                # the fast model beside the brute force (workflow/rules/smith.smk)
+  photons: 500000      # first run of each campaign entry
+  max_photons: 8388608  # cap per entry; the campaign's targets decide when it stops
+  bootstrap: 2000       # resamples of the rank correlation's interval
+decision_map:         # where polarisation matters (workflow/rules/smith.smk, target decision_map)
+  alphas: [0.05, 0.125, 0.2, 0.3, 0.4, 0.5, 0.65, 0.8]   # top- and bottom-layer roughness of the map's cells
+  thetas_deg: [0, 30, 50, 60, 70, 85]   # one slice (job) per stack and incidence angle
+  stacks:             # top first; roughness comes from the map's axes
+    dielectric: [{material: dielectric, ior: 1.5}, {material: dielectric, ior: 2.4}]
+    gold: [{material: dielectric, ior: 1.5}, {material: conductor, metal: gold}]
+  wavelengths_nm: [380, 420, 460, 500, 540, 580, 620, 660, 700]   # those of the campaign scenes
+  sensor: 64          # sensor pixels per edge of each cell's run
+  cells: {dtheta_deg: 10.0, min_band_width_px: 2.0, min_pixels: 4}   # the lobe's analysis cells
+  levels: [0.01, 0.05]   # a cell is decided when its interval excludes every level
+  photons: 65536      # first run of a cell
+  max_photons: 1048576  # cap per cell (cells near a contour)
 realisation:          # does the surface realisation matter for ADM? (rule realisation)
   sims: [sim01, sim07]
   theta_deg: 60

@@ -1,7 +1,8 @@
 # What accuracy costs in time (issue 5): for sims 1, 6 and 7, error against a reference versus
 # wall time as photons, mesh resolution and wavelength count vary; paired against independent
 # runs at equal time; the cost of polarisation and Mueller accumulation; what the planner's
-# exact skips save; and the planner's decision (with the pilot) for all 16 campaign scenes.
+# exact skips save; and the planner's decisions (fast model first, then the brute-force pilot)
+# for every campaign entry at each tolerance.
 #
 #   snakemake --cores 2 accuracy                        # default preset (about 10 min)
 #   snakemake --cores 2 accuracy --config preset=smoke  # plumbing check
@@ -61,23 +62,43 @@ rule accuracy_report:
         "../scripts/accuracy_report.py"
 
 
-rule planner_decisions:
-    """The planner's plan for every campaign scene, with the pilot's verdict at 1 % tolerance."""
+rule planner_scene:
+    """The planner's plan for one campaign scene at every campaign angle and tolerance: the fast
+    model first, the brute-force pilot where its interval straddles the tolerance."""
     input:
-        scenes=expand("configs/scenes/sim{n:02d}.yaml", n=range(1, 17)),
+        scene=f"{OUT}/scenes/campaign/{{scene}}.yaml",
     output:
-        csv=report(f"{OUT}/accuracy/planner_decisions.csv", caption="../report/planner.rst",
-                   category="4. Accuracy and cost", subcategory="planner"),
-        md=f"{OUT}/accuracy/planner_decisions.md",
+        f"{OUT}/accuracy/planner/{{scene}}.json",
     params:
-        theta_deg=ACC["theta_deg"],
-        tolerance=ACC["tolerance"],
-        photons=ACC["pilot_photons"],
-        pilot=ACC["pilot"],
+        settings=ACC,
+        thetas_deg=lambda wc: [wfcommon.theta_degrees(t) for t in CAMPAIGN[wc.scene]],
+        targets=TARGETS,
+        cells=ANALYSIS["cells"],
+        headline=ANALYSIS["headline"],
+    wildcard_constraints:
+        scene="|".join(CAMPAIGN) or "none",
     threads: 1
     resources:
         mem_mb=6000,
         runtime=60,
+    conda:
+        "../envs/simcore.yaml"
+    log:
+        f"{OUT}/logs/planner/{{scene}}.log",
+    script:
+        "../scripts/planner_scene.py"
+
+
+rule planner_decisions:
+    """The planner's decisions for every campaign entry at each tolerance: which runs may skip
+    polarisation, which model decided, and on what bound."""
+    localrule: True
+    input:
+        decisions=expand(f"{OUT}/accuracy/planner/{{scene}}.json", scene=CAMPAIGN),
+    output:
+        csv=report(f"{OUT}/accuracy/planner_decisions.csv", caption="../report/planner.rst",
+                   category="4. Accuracy and cost", subcategory="planner"),
+        md=f"{OUT}/accuracy/planner_decisions.md",
     conda:
         "../envs/simcore.yaml"
     log:

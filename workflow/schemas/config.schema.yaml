@@ -4,7 +4,7 @@ description: >
   any --config values). Validated at workflow start by snakemake.utils.validate.
 type: object
 additionalProperties: false
-required: [preset, outdir, simulate, mesh, sensor, campaign, analysis, targets, scatmech, ellipsometry, accuracy, realisation, heitz, resources, render]
+required: [preset, outdir, simulate, mesh, sensor, campaign, analysis, targets, scatmech, ellipsometry, accuracy, smith, decision_map, realisation, heitz, resources, render]
 properties:
   preset:
     type: string
@@ -321,7 +321,7 @@ properties:
   accuracy:
     type: object
     additionalProperties: false
-    required: [cases, reference_photons, photons, equal_time_photons, mesh_resolutions, mesh_photons, wavelength_photons, mode_photons, sensor, grid, pilot, pilot_photons, skip_photons, skip_repeats, theta_deg, tolerance, runtime_min]
+    required: [cases, reference_photons, photons, equal_time_photons, mesh_resolutions, mesh_photons, wavelength_photons, mode_photons, sensor, grid, pilot, pilot_photons, skip_photons, skip_repeats, theta_deg, tolerances, fast_photons, fast_max_photons, runtime_min]
     description: what accuracy costs in time (workflow/rules/accuracy.smk)
     properties:
       cases:
@@ -376,12 +376,12 @@ properties:
         description: analysis grid of the study's errors
       pilot:
         type: boolean
-        description: run the brute-force pilot in the planner decisions
+        description: "the planner decisions ask about polarisation (the fast model, then the brute-force pilot where its interval straddles); false: exact skips only"
       pilot_photons:
         type: integer
-        minimum: 0
+        minimum: 8
         maximum: 1000000000000
-        description: photons of a planner pilot
+        description: photons of the brute-force pilot, run only where the fast model's interval straddles the tolerance
       skip_photons:
         type: integer
         minimum: 1
@@ -396,17 +396,110 @@ properties:
         type: number
         minimum: 0
         exclusiveMaximum: 90
-        description: incidence angle of the planner decisions and the exact-skip costs, degrees
-      tolerance:
-        type: number
-        exclusiveMinimum: 0
-        exclusiveMaximum: 1
-        description: the planner's approximate-skip tolerance in the decisions table
+        description: incidence angle of the exact-skip costs, degrees
+      tolerances:
+        type: array
+        minItems: 1
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+        description: approximate-skip tolerances (fractions, 0.01 = 1 %) of the planner decisions, each at every campaign entry
+      fast_photons:
+        type: integer
+        minimum: 8
+        maximum: 10000000000
+        description: photons of the fast model's first run in a planner decision
+      fast_max_photons:
+        type: integer
+        minimum: 8
+        maximum: 10000000000
+        description: cap on the fast model's photons per planner decision (>= fast_photons); past it a straddling interval goes to the brute-force pilot
       runtime_min:
         type: integer
         minimum: 1
         maximum: 100000
         description: runtime request of one study job (SLURM), minutes
+  smith:
+    type: object
+    additionalProperties: false
+    required: [photons, max_photons, bootstrap]
+    description: the fast model (position-free Smith layered model) on every campaign entry beside the brute force (workflow/rules/smith.smk, target smith_compare)
+    properties:
+      photons:
+        type: integer
+        minimum: 8
+        maximum: 10000000000
+        description: photons of the first run of an entry (8 independent batches)
+      max_photons:
+        type: integer
+        minimum: 8
+        maximum: 10000000000
+        description: cap on an entry's photons (>= photons); runs are added until the campaign's targets answer the entry
+      bootstrap:
+        type: integer
+        minimum: 10
+        maximum: 1000000
+        description: bootstrap resamples (over entries) of the rank correlation's interval
+  decision_map:
+    type: object
+    additionalProperties: false
+    required: [alphas, thetas_deg, stacks, wavelengths_nm, sensor, cells, levels, photons, max_photons]
+    description: the decision map (target decision_map) - max ADM over the headline lobe by the fast model on a grid of top- and bottom-layer roughness, per stack and incidence angle
+    properties:
+      alphas:
+        type: array
+        minItems: 2
+        items: {type: number, minimum: 0.001, maximum: 4}
+        description: Beckmann roughness values of both axes (top layer, bottom layer), increasing
+      thetas_deg:
+        type: array
+        minItems: 1
+        items: {type: number, minimum: 0, exclusiveMaximum: 90}
+        description: incidence angles, degrees; one map slice (one job) per stack and angle
+      stacks:
+        type: object
+        minProperties: 1
+        propertyNames: {pattern: "^[A-Za-z0-9_-]+$"}
+        additionalProperties:
+          type: array
+          minItems: 2
+          maxItems: 2
+          items:
+            type: object
+            description: "a layer of a scene file without its roughness (e.g. {material: dielectric, ior: 1.5})"
+        description: stack name -> its two layers, top first (scene-file layers without roughness)
+      wavelengths_nm:
+        type: array
+        minItems: 1
+        items: {type: number, minimum: 100, maximum: 20000}
+        description: wavelengths of every cell's scene, nm (one traced channel for non-dispersive stacks)
+      sensor:
+        type: integer
+        minimum: 8
+        maximum: 4096
+        description: sensor pixels per edge of each cell's run
+      cells:
+        type: object
+        additionalProperties: false
+        required: [dtheta_deg, min_band_width_px, min_pixels]
+        description: the polar analysis cells of the lobe maximum (as analysis.cells)
+        properties:
+          dtheta_deg: {type: number, minimum: 0.5, maximum: 30, description: band width in theta_o, degrees}
+          min_band_width_px: {type: number, minimum: 0.5, maximum: 16, description: narrower bands join the grazing band}
+          min_pixels: {type: integer, minimum: 1, maximum: 10000, description: cells with fewer pixels are invalid}
+      levels:
+        type: array
+        minItems: 1
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+        description: decision levels (the contours); a cell stops when its interval excludes every level
+      photons:
+        type: integer
+        minimum: 8
+        maximum: 10000000000
+        description: photons of a cell's first run
+      max_photons:
+        type: integer
+        minimum: 8
+        maximum: 10000000000
+        description: cap on a cell's photons (>= photons); a cell still straddling a level there is marked undecided
   realisation:
     type: object
     additionalProperties: false

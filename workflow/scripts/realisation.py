@@ -17,14 +17,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
-from simcore.analysis.answer import CellSpec, Targets, entry_answer  # noqa: E402
+from simcore.analysis.answer import entry_answer  # noqa: E402
 from simcore.run import RunOptions, run_scene  # noqa: E402
 from simcore.scene import load_scene  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
 cfg = sm.params.settings
-t = sm.params.targets
-targets = Targets(**{k: t[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")})
+targets, cells = wfcommon.campaign_answer_settings(sm.params.targets, sm.params.cells)
 headline = float(sm.params.headline)
 scene = load_scene(sm.input.scene)
 work = Path(sm.output.json).with_suffix("")
@@ -42,7 +41,7 @@ with open(sm.log[0], "w") as log:
             run_scene(variant, opts, d)
             dirs.append(d)
         answer = entry_answer(dirs, wfcommon.read_json(dirs[0] / "summary.json"), targets, [headline],
-                              [CellSpec(kind="polar", **sm.params.cells)], headline)
+                              [cells], headline)
         lobe = answer["grids"]["polar"]["lobes"][f"{headline:g}"]
         row = {"mesh_seed": int(mesh_seed), "photons": answer["photons"],
                **{q: {k: lobe[q][k] for k in ("value", "low", "high", "status")} for q in ("adm", "mdm") if q in lobe}}

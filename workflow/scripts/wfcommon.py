@@ -169,3 +169,12 @@ def save_figure(fig, path, dpi: int = 110):
     from simcore.io import save_figure as _save
 
     _save(fig, path, dpi=dpi)
+
+
+def campaign_answer_settings(targets: dict, cells: dict):
+    """The campaign's :class:`~simcore.analysis.answer.Targets` and headline polar
+    :class:`~simcore.analysis.answer.CellSpec` from the config's ``targets`` and ``analysis.cells``."""
+    from simcore.analysis.answer import CellSpec, Targets
+
+    return (Targets(**{k: targets[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")}),
+            CellSpec(kind="polar", **cells))
