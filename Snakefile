@@ -24,6 +24,7 @@ include: "workflow/rules/scatmech.smk"
 include: "workflow/rules/ellipsometry_common.smk"
 include: "workflow/rules/ellipsometry.smk"
 include: "workflow/rules/accuracy.smk"
+include: "workflow/rules/smith_common.smk"
 include: "workflow/rules/smith.smk"
 
 
