@@ -74,12 +74,14 @@ def test_lower_sensor_leaves_the_upper_one_unchanged():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,theta", [("sim01", 60.0), ("sim02", 60.0), ("sim16", 60.0)])
+# the default campaign resolves max ADM of sim01 and sim16 at 60 deg well above 1 % (8.9 % and
+# 3.6 %, reports/summary_by_angle.csv); sim02 there is bounded below it (0.27 %, upper end 0.89 %)
+@pytest.mark.parametrize("name,theta", [("sim01", 60.0), ("sim16", 60.0)])
 def test_pilot_never_skips_polarisation_where_it_matters(name, theta):
     sc = load_scene(Path(__file__).parent.parent / "configs" / "scenes" / f"{name}.yaml")
     sc = replace(sc, sensor=replace(sc.sensor, resolution=64), wavelengths_nm=sc.wavelengths_nm[:1],
                  mesh=replace(sc.mesh, resolution=(512,) * len(sc.layers)))
-    s = run_scene(sc, opts(theta_deg=theta, photons=10000, tolerance=0.01))  # the pilot itself traces 1e5
+    s = run_scene(sc, opts(theta_deg=theta, photons=10000, tolerance=0.01))  # the fast model decides first
     pilot = s["plan"]["pilot"]
     assert pilot["evaluated"] and pilot["decision"] == "keep polarisation", pilot
     assert s["plan"]["polarised"]
