@@ -30,6 +30,7 @@ bound holds for the heightfield tracer is measured by the campaign's ``smith_com
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field, replace
 
@@ -88,6 +89,12 @@ def _interval(entry: dict) -> MaxInterval:
                        n_cells=entry["n_tests"], z=entry["z"])
 
 
+def _cpu_seconds() -> float:
+    """User + system CPU time of this process and its finished child processes (workers)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def _run_seed(seed: int, tag: int, run: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(tag), int(run)]).generate_state(1)[0])
 
@@ -108,8 +115,8 @@ def model_bound(scene, theta_deg: float, *, model: str, photons: int, max_photon
     brings the total to the predicted need (at least ``photons`` more), stopping at
     ``max_photons``.  Run ``r`` draws from ``SeedSequence([seed, seed_tag, r])``.
 
-    Returns a JSON-ready record: ``model``, ``photons`` (total), ``runs``, ``cpu_s`` (the runs'
-    wall time; CPU time with one worker), ``quantity``, ``value``/``low``/``high`` of its
+    Returns a JSON-ready record: ``model``, ``photons`` (total), ``runs``, ``cpu_s`` and
+    ``wall_s`` (the runs' CPU time, worker processes included, and wall time), ``quantity``, ``value``/``low``/``high`` of its
     interval, ``confidence``, ``decided``, ``levels``, the lobe answer ``lobe`` (both
     quantities, with statuses against ``targets``) and the hit-weighted ``energy`` split.
     """
@@ -124,16 +131,17 @@ def model_bound(scene, theta_deg: float, *, model: str, photons: int, max_photon
     grid = cells.build(scene.sensor.resolution)
     k = len(scene.wavelengths_nm)
     pol, nonpol, hits, energies, run_hits = [], [], [], [], []
-    total, runs, cpu_s = 0, 0, 0.0
+    total, runs, cpu_s, wall_s = 0, 0, 0.0, 0.0
     n = int(photons)
     while True:
         n = max(SUM_SLOTS, (n // SUM_SLOTS) * SUM_SLOTS)
         opts = RunOptions(theta_deg=float(theta_deg), photons=n, seed=_run_seed(seed, seed_tag, runs), workers=workers,
                           polarisation="both", max_interactions=max_interactions, chunk_photons=n // SUM_SLOTS,
                           batch_images=True, model=model)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu_seconds()
         run = simulate(scene, plan, opts)
-        cpu_s += time.perf_counter() - t0
+        wall_s += time.perf_counter() - t0
+        cpu_s += _cpu_seconds() - c0
         arrays = batch_images(run.sums.batches, scene.sensor.resolution, k)
         pol.append(grid.bin(arrays["pol"]))
         nonpol.append(grid.bin(arrays["nonpol"]))
@@ -156,7 +164,7 @@ def model_bound(scene, theta_deg: float, *, model: str, photons: int, max_photon
             break
         n = (max_photons if need >= UNREACHABLE_PHOTONS else min(need, max_photons)) - total
         n = min(max(n, int(photons)), int(max_photons) - total)
-    return {"model": model, "photons": int(total), "runs": runs, "cpu_s": cpu_s, "quantity": quantity,
+    return {"model": model, "photons": int(total), "runs": runs, "cpu_s": cpu_s, "wall_s": wall_s, "quantity": quantity,
             "value": iv.value, "low": iv.low, "high": iv.high, "confidence": targets.confidence,
             "decided": bool(decided), "levels": None if levels is None else [float(v) for v in levels],
             "fraction": fraction, "cells": grid.kind, "conductor": conductor, "lobe": lobe,
@@ -176,7 +184,7 @@ def pilot_difference(scene, opts, photons: int):
         up = run.images["up"]
         images.append((up["pol"].sum(axis=0)[..., 0, 0], up["nonpol"].sum(axis=0)))
         n_hit.append(run.summary["counters"]["hit"])
-    cpu_s = time.perf_counter() - t0
+    wall_s = time.perf_counter() - t0
     res = scene.sensor.resolution
     grid = PILOT_GRID if res % PILOT_GRID == 0 else res
     n = np.asarray(n_hit, float)
@@ -189,7 +197,7 @@ def pilot_difference(scene, opts, photons: int):
     entry = stats["thresholds"][f"{HEADLINE:g}"]
     return {"model": BRUTE_FORCE_MODEL, "photons": int(photons), "grid": grid, "threshold": HEADLINE,
             "max_dm": entry["max_mdm"], "noise_floor": entry["noise_paired_mdm"], "cells": entry["n_cells"],
-            "cpu_s": cpu_s}
+            "wall_s": wall_s}
 
 
 # ----------------------------------------------------------------------------- the decision

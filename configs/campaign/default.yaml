@@ -116,7 +116,7 @@ decision_map:         # where polarisation matters (workflow/rules/smith.smk, ta
   cells: {dtheta_deg: 10.0, min_band_width_px: 2.0, min_pixels: 4}   # the lobe's analysis cells
   levels: [0.01, 0.05]   # a cell is decided when its interval excludes every level
   photons: 65536      # first run of a cell
-  max_photons: 1048576  # cap per cell (cells near a contour)
+  max_photons: 262144  # cap per cell (cells near a contour)
 realisation:          # does the surface realisation matter for ADM? (rule realisation)
   sims: [sim01, sim07]
   theta_deg: 60

@@ -107,7 +107,8 @@ fig.suptitle("Where ignoring polarisation is safe: max ADM below the contour (x:
 wfcommon.save_figure(fig, sm.output.figure)
 
 cost = df.groupby(["stack", "theta_deg"]).agg(cells=("value", "size"), decided=("decided", "sum"),
-                                              photons=("photons", "sum"), cpu_s=("cpu_s", "sum")).reset_index()
+                                              photons=("photons", "sum"), cpu_s=("cpu_s", "sum"),
+                                              wall_s=("wall_s", "sum")).reset_index()
 counts = df.groupby(["stack", "decision"]).size().rename("cells").reset_index()
 text = (f"Decision map: {len(df)} cells, {int(df['decided'].sum())} decided, fast-model CPU {df['cpu_s'].sum():.0f} s "
         f"(slices' wall time {sum(s['wall_s'] for s in slices):.0f} s)\n\n"

@@ -39,7 +39,7 @@ with open(sm.log[0], "w") as log:
                                 quantity="adm", seed=int(sm.params.seed) + len(cfg["alphas"]) * i + j, workers=1,
                                 max_interactions=int(sm.params.max_interactions))
             cell = {"alpha_top": a_top, "alpha_bottom": a_bottom}
-            cell.update({k: bound[k] for k in ("value", "low", "high", "photons", "runs", "cpu_s", "decided")})
+            cell.update({k: bound[k] for k in ("value", "low", "high", "photons", "runs", "cpu_s", "wall_s", "decided")})
             if "mdm" in bound["lobe"]:
                 cell.update({f"mdm_{k}": bound["lobe"]["mdm"][k] for k in ("value", "low", "high")})
             out["cells"].append(cell)

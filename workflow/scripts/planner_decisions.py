@@ -25,10 +25,10 @@ for path in sm.input.decisions:
             "decision": p.get("decision"), "decided_by": p.get("decided_by"),
             "bound_on": bound.get("quantity"), "bound_end": bound.get("end"), "bound": bound.get("value"),
             "fast_quantity": fast.get("quantity"), "fast_value": fast.get("value"), "fast_low": fast.get("low"),
-            "fast_high": fast.get("high"), "fast_photons": fast.get("photons"), "fast_cpu_s": fast.get("cpu_s"),
+            "fast_high": fast.get("high"), "fast_photons": fast.get("photons"), "fast_cpu_s": fast.get("cpu_s"), "fast_wall_s": fast.get("wall_s"),
             "fast_error": fast.get("error"),
             "brute_max_dm": brute.get("max_dm"), "brute_noise_floor": brute.get("noise_floor"),
-            "brute_photons": brute.get("photons"), "brute_cpu_s": brute.get("cpu_s"), "wall_s": d["wall_s"],
+            "brute_photons": brute.get("photons"), "brute_wall_s": brute.get("wall_s"), "wall_s": d["wall_s"],
         })
 df = pd.DataFrame(rows)
 df.to_csv(sm.output.csv, index=False)

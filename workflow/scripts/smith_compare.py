@@ -3,9 +3,11 @@ campaign entry (rule smith_compare).
 
 Per entry: the energy split of both (polarised, wavelength mean), max ADM and MDM over the
 headline lobe with their simultaneous intervals, where each interval lies against the decision
-levels, and the CPU time of each at equal interval width: the half-width ``w`` of an interval
+levels, and the time of each at equal interval width: the half-width ``w`` of an interval
 scales as ``1/sqrt(N)``, so the fast model's time for the brute force's half-width is
-``t_smith (w_smith / w_brute)^2``.  Over all entries: Spearman's rank correlation of max ADM,
+``t_smith (w_smith / w_brute)^2``.  Times are single-worker wall times of the runs (the campaign's
+chunks record ``timing.total_s``; on an idle core that is the CPU time), the fast model's CPU
+time beside.  Over all entries: Spearman's rank correlation of max ADM,
 with a bootstrap (over entries) percentile interval.
 """
 
@@ -79,14 +81,16 @@ with open(sm.log[0], "w") as log:
             row[f"{q}_overlap"] = bool(b_lobe[q]["low"] <= s_lobe[q]["high"] and s_lobe[q]["low"] <= b_lobe[q]["high"])
         w_b, w_s = half_width(b_lobe["adm"]), half_width(s_lobe["adm"])
         row["photons_brute"], row["photons_smith"] = int(brute["photons"]), int(fast["photons"])
-        row["cpu_s_brute"], row["cpu_s_smith"] = float(brute["timing"]["cpu_s"]), float(fast["cpu_s"])
+        # single-worker run times (the campaign's chunks record wall time, total_s, per run)
+        row["time_s_brute"], row["time_s_smith"] = float(brute["timing"]["cpu_s"]), float(fast["wall_s"])
+        row["cpu_s_smith"] = float(fast["cpu_s"])
         row["adm_half_width_brute"], row["adm_half_width_smith"] = w_b, w_s
         ok = np.isfinite(w_b) and np.isfinite(w_s) and w_b > 0
-        row["cpu_s_smith_at_brute_width"] = row["cpu_s_smith"] * (w_s / w_b) ** 2 if ok else float("nan")
-        row["cpu_ratio_equal_width"] = row["cpu_s_brute"] / row["cpu_s_smith_at_brute_width"] if ok else float("nan")
-        row["per_photon_ratio"] = (row["cpu_s_brute"] / row["photons_brute"]) / (row["cpu_s_smith"] / row["photons_smith"])
+        row["time_s_smith_at_brute_width"] = row["time_s_smith"] * (w_s / w_b) ** 2 if ok else float("nan")
+        row["time_ratio_equal_width"] = row["time_s_brute"] / row["time_s_smith_at_brute_width"] if ok else float("nan")
+        row["per_photon_ratio"] = (row["time_s_brute"] / row["photons_brute"]) / (row["time_s_smith"] / row["photons_smith"])
         rows.append(row)
-        print(key, {k: row[k] for k in ("adm_brute", "adm_smith", "energy_max_abs_diff", "cpu_ratio_equal_width")}, file=log)
+        print(key, {k: row[k] for k in ("adm_brute", "adm_smith", "energy_max_abs_diff", "time_ratio_equal_width")}, file=log)
 
     df = pd.DataFrame(rows)
     finite = df[np.isfinite(df["adm_brute"]) & np.isfinite(df["adm_smith"])]
@@ -106,16 +110,17 @@ with open(sm.log[0], "w") as log:
         "energy_within_0.01": int((df["energy_max_abs_diff"] <= ENERGY_AGREEMENT).sum()),
         "adm_intervals_overlap": int(df["adm_overlap"].sum()),
         "adm_same_side_of_levels": int((df["adm_brute_levels"] == df["adm_smith_levels"]).sum()),
-        "median_cpu_ratio_equal_width": float(np.nanmedian(df["cpu_ratio_equal_width"])),
+        "median_time_ratio_equal_width": float(np.nanmedian(df["time_ratio_equal_width"])),
         "median_per_photon_ratio": float(np.nanmedian(df["per_photon_ratio"])),
-        "cpu_s_brute_total": float(df["cpu_s_brute"].sum()), "cpu_s_smith_total": float(df["cpu_s_smith"].sum()),
+        "time_s_brute_total": float(df["time_s_brute"].sum()), "time_s_smith_total": float(df["time_s_smith"].sum()),
+        "cpu_s_smith_total": float(df["cpu_s_smith"].sum()),
     }
     print(summary, file=log)
     df.to_csv(sm.output.csv, index=False)
     wfcommon.write_text_atomic(sm.output.json, json.dumps(summary, indent=1))
     cols = ["entry", "R_single_brute", "R_single_smith", "R_multi_brute", "R_multi_smith", "T_brute", "T_smith",
             "adm_brute", "adm_brute_low", "adm_brute_high", "adm_smith", "adm_smith_low", "adm_smith_high",
-            "cpu_s_brute", "cpu_s_smith_at_brute_width", "cpu_ratio_equal_width"]
+            "time_s_brute", "time_s_smith", "time_s_smith_at_brute_width", "time_ratio_equal_width"]
     text = (f"Spearman rank correlation of max ADM over {n} entries: {rho:.3f} "
             f"(bootstrap 95 %: [{lo:.3f}, {hi:.3f}])\n\n" + json.dumps(summary, indent=1) + "\n\n"
             + df[cols].to_markdown(index=False, floatfmt=".4g") + "\n")
