@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--lower-sensor", action="store_true", default=None, help="record the lower (transmission) sensor")
     r.add_argument("--polarisation", choices=None, help="polarised | unpolarised | both (default: the scene's)")
     r.add_argument("--workers", type=_int, default=None, help="worker processes (default: all cores)")
-    r.add_argument("--tolerance", type=float, default=None, help="skip polarisation if a pilot shows max DM below this")
+    r.add_argument("--tolerance", type=float, default=None, help="skip polarisation if the bound on max DM is below this (fast Smith model first, brute-force pilot if it straddles)")
     r.add_argument("--max-interactions", type=_int, default=256, help="bounce cap per photon (counted)")
     r.add_argument("--chunk-photons", type=_int, default=None,
                    help="photons per seeded chunk (default 65536; the random stream depends on it)")

@@ -62,7 +62,7 @@ class RunOptions:
     polarisation: str | None = None
     #: worker processes, 1..256 (at most SUM_SLOTS are used); None: one per CPU
     workers: int | None = None
-    #: run the paired pilot (:mod:`simcore.pilot`) and skip polarisation when its bound on the
+    #: ask the fast model, then where needed the brute-force pilot (:mod:`simcore.pilot`), and skip polarisation when the bound on the
     #: largest difference magnitude is below this, in (0, 1); None: no pilot
     tolerance: float | None = None
     #: photons per seeded chunk (the random streams, hence the results, depend on it)

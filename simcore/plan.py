@@ -10,9 +10,10 @@ Exact skips (they cannot change the requested outputs):
 * no lower sensor image unless asked (the transmitted energy split is still counted);
 * a single-interface scene needs no inter-layer transport (one mesh, one medium scene).
 
-Approximate skip (opt-in with ``tolerance``): polarisation is switched off when a cheap
-paired pilot run shows that the largest difference magnitude over the lobe, plus two
-standard errors, stays below the tolerance.  The pilot's estimate is recorded.
+Approximate skip (opt-in with ``tolerance``, :mod:`simcore.pilot`): polarisation is switched
+off when the fast Smith model's interval on the largest difference magnitude over the lobe lies
+below the tolerance, or, where that interval straddles it, when the brute-force paired pilot's
+estimate plus two noise floors does.  Which model decided, and the bound, are recorded.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ class Skip:
     reason: str  # why, in one sentence (printed by ``simcore plan`` and kept in summary.json)
     exact: bool = True  # True: the skip cannot change any requested output
     #: for an approximate skip, the bound on the largest difference magnitude it can cause
-    #: (the pilot's estimate plus its noise allowance); 0 for exact skips
+    #: (the fast model's upper interval end, or the brute-force pilot's estimate plus its noise
+    #: allowance); 0 for exact skips
     error_bound: float | None = 0.0
 
 
@@ -48,8 +50,9 @@ class Plan:
     inter_layer: bool  # more than one interface: transport between the layers
     skipped: list = field(default_factory=list)  # :class:`Skip` entries
     simulated: list = field(default_factory=list)  # one sentence per simulated effect
-    #: the pilot's decision and estimate when an approximate skip was considered (see
-    #: :mod:`simcore.pilot`); None when no tolerance was given
+    #: the decision when an approximate skip was considered: the deciding model
+    #: (``decided_by``), the ``bound`` it rests on, the fast model's and the brute-force pilot's
+    #: records (see :func:`simcore.pilot.apply_pilot`); None when no tolerance was given
     pilot: dict | None = None
 
     @property
