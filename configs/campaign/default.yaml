@@ -106,17 +106,17 @@ smith:                # the fast model beside the brute force (workflow/rules/sm
   max_photons: 8388608  # cap per entry; the campaign's targets decide when it stops
   bootstrap: 2000       # resamples of the rank correlation's interval
 decision_map:         # where polarisation matters (workflow/rules/smith.smk, target decision_map)
-  alphas: [0.05, 0.125, 0.2, 0.3, 0.4, 0.5, 0.65, 0.8]   # top- and bottom-layer roughness of the map's cells
+  alphas: [0.05, 0.1, 0.2, 0.3, 0.45, 0.6, 0.8]   # top- and bottom-layer roughness of the map's cells
   thetas_deg: [0, 30, 50, 60, 70, 85]   # one slice (job) per stack and incidence angle
   stacks:             # top first; roughness comes from the map's axes
     dielectric: [{material: dielectric, ior: 1.5}, {material: dielectric, ior: 2.4}]
     gold: [{material: dielectric, ior: 1.5}, {material: conductor, metal: gold}]
   wavelengths_nm: [380, 420, 460, 500, 540, 580, 620, 660, 700]   # those of the campaign scenes
   sensor: 64          # sensor pixels per edge of each cell's run
-  cells: {dtheta_deg: 10.0, min_band_width_px: 2.0, min_pixels: 4}   # the lobe's analysis cells
+  cells: {dtheta_deg: 15.0, min_band_width_px: 2.0, min_pixels: 4}   # the lobe's analysis cells
   levels: [0.01, 0.05]   # a cell is decided when its interval excludes every level
-  photons: 65536      # first run of a cell
-  max_photons: 262144  # cap per cell (cells near a contour)
+  photons: 131072      # first run of a cell
+  max_photons: 524288  # cap per cell (cells near a contour)
 realisation:          # does the surface realisation matter for ADM? (rule realisation)
   sims: [sim01, sim07]
   theta_deg: 60
