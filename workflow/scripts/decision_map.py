@@ -69,6 +69,7 @@ fig, axes = plt.subplots(nrows_per * len(stacks), ncols, figsize=(2.7 * ncols + 
 norm = LogNorm(vmin=FLOOR, vmax=1.0)
 edges = np.concatenate([[alphas[0] - (alphas[1] - alphas[0]) / 2], (alphas[1:] + alphas[:-1]) / 2,
                         [alphas[-1] + (alphas[-1] - alphas[-2]) / 2]])
+edges[0] = max(edges[0], 0.0)  # no negative roughness on the axes
 mesh = None
 for si, stack in enumerate(stacks):
     for ti, theta in enumerate(thetas):
@@ -102,8 +103,8 @@ for k in range(len(thetas), nrows_per * ncols):
     for si in range(len(stacks)):
         axes[si * nrows_per + k // ncols, k % ncols].set_visible(False)
 fig.colorbar(mesh, ax=axes, shrink=0.8, label="max ADM over the lobe (fast model)")
-fig.suptitle("Where ignoring polarisation is safe: max ADM below the contour (x: undecided at the photon cap; "
-             "o: paper scenes, filled at their campaign angle)", fontsize=8)
+fig.suptitle("Where ignoring polarisation is safe: max ADM below a contour\n"
+             "x: undecided at the photon cap; o: the paper's scenes, filled at their campaign angle", fontsize=8)
 wfcommon.save_figure(fig, sm.output.figure)
 
 cost = df.groupby(["stack", "theta_deg"]).agg(cells=("value", "size"), decided=("decided", "sum"),
