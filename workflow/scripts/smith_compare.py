@@ -5,9 +5,9 @@ Per entry: the energy split of both (polarised, wavelength mean), max ADM and MD
 headline lobe with their simultaneous intervals, where each interval lies against the decision
 levels, and the time of each at equal interval width: the half-width ``w`` of an interval
 scales as ``1/sqrt(N)``, so the fast model's time for the brute force's half-width is
-``t_smith (w_smith / w_brute)^2``.  Times are single-worker wall times of the runs (the campaign's
-chunks record ``timing.total_s``; on an idle core that is the CPU time), the fast model's CPU
-time beside.  Over all entries: Spearman's rank correlation of max ADM,
+``t_smith (w_smith / w_brute)^2``.  The brute force's time is the single-worker wall time its chunks record
+(``timing.total_s``; it carries the load of the machine it ran on), the fast model's is its CPU
+time (``*_wall`` ratios use its wall time instead).  Over all entries: Spearman's rank correlation of max ADM,
 with a bootstrap (over entries) percentile interval.
 """
 
@@ -81,14 +81,20 @@ with open(sm.log[0], "w") as log:
             row[f"{q}_overlap"] = bool(b_lobe[q]["low"] <= s_lobe[q]["high"] and s_lobe[q]["low"] <= b_lobe[q]["high"])
         w_b, w_s = half_width(b_lobe["adm"]), half_width(s_lobe["adm"])
         row["photons_brute"], row["photons_smith"] = int(brute["photons"]), int(fast["photons"])
-        # single-worker run times (the campaign's chunks record wall time, total_s, per run)
-        row["time_s_brute"], row["time_s_smith"] = float(brute["timing"]["cpu_s"]), float(fast["wall_s"])
-        row["cpu_s_smith"] = float(fast["cpu_s"])
+        # the campaign's chunks record single-worker wall time (timing.total_s), no CPU time; the
+        # fast model records both: its CPU time is the cost on an idle core, its wall time carries
+        # the machine's load at the time, as the brute force's does
+        row["time_s_brute"] = float(brute["timing"]["cpu_s"])
+        row["cpu_s_smith"], row["wall_s_smith"] = float(fast["cpu_s"]), float(fast["wall_s"])
         row["adm_half_width_brute"], row["adm_half_width_smith"] = w_b, w_s
         ok = np.isfinite(w_b) and np.isfinite(w_s) and w_b > 0
-        row["time_s_smith_at_brute_width"] = row["time_s_smith"] * (w_s / w_b) ** 2 if ok else float("nan")
-        row["time_ratio_equal_width"] = row["time_s_brute"] / row["time_s_smith_at_brute_width"] if ok else float("nan")
-        row["per_photon_ratio"] = (row["time_s_brute"] / row["photons_brute"]) / (row["time_s_smith"] / row["photons_smith"])
+        scale = (w_s / w_b) ** 2 if ok else float("nan")
+        row["cpu_s_smith_at_brute_width"] = row["cpu_s_smith"] * scale
+        row["time_ratio_equal_width"] = row["time_s_brute"] / row["cpu_s_smith_at_brute_width"]
+        row["time_ratio_equal_width_wall"] = row["time_s_brute"] / (row["wall_s_smith"] * scale)
+        row["per_photon_ratio"] = (row["time_s_brute"] / row["photons_brute"]) / (row["cpu_s_smith"] / row["photons_smith"])
+        row["per_photon_ratio_wall"] = ((row["time_s_brute"] / row["photons_brute"])
+                                        / (row["wall_s_smith"] / row["photons_smith"]))
         rows.append(row)
         print(key, {k: row[k] for k in ("adm_brute", "adm_smith", "energy_max_abs_diff", "time_ratio_equal_width")}, file=log)
 
@@ -111,16 +117,18 @@ with open(sm.log[0], "w") as log:
         "adm_intervals_overlap": int(df["adm_overlap"].sum()),
         "adm_same_side_of_levels": int((df["adm_brute_levels"] == df["adm_smith_levels"]).sum()),
         "median_time_ratio_equal_width": float(np.nanmedian(df["time_ratio_equal_width"])),
+        "median_time_ratio_equal_width_wall": float(np.nanmedian(df["time_ratio_equal_width_wall"])),
         "median_per_photon_ratio": float(np.nanmedian(df["per_photon_ratio"])),
-        "time_s_brute_total": float(df["time_s_brute"].sum()), "time_s_smith_total": float(df["time_s_smith"].sum()),
-        "cpu_s_smith_total": float(df["cpu_s_smith"].sum()),
+        "median_per_photon_ratio_wall": float(np.nanmedian(df["per_photon_ratio_wall"])),
+        "time_s_brute_total": float(df["time_s_brute"].sum()), "cpu_s_smith_total": float(df["cpu_s_smith"].sum()),
+        "wall_s_smith_total": float(df["wall_s_smith"].sum()),
     }
     print(summary, file=log)
     df.to_csv(sm.output.csv, index=False)
     wfcommon.write_text_atomic(sm.output.json, json.dumps(summary, indent=1))
     cols = ["entry", "R_single_brute", "R_single_smith", "R_multi_brute", "R_multi_smith", "T_brute", "T_smith",
             "adm_brute", "adm_brute_low", "adm_brute_high", "adm_smith", "adm_smith_low", "adm_smith_high",
-            "time_s_brute", "time_s_smith", "time_s_smith_at_brute_width", "time_ratio_equal_width"]
+            "time_s_brute", "cpu_s_smith", "cpu_s_smith_at_brute_width", "time_ratio_equal_width"]
     text = (f"Spearman rank correlation of max ADM over {n} entries: {rho:.3f} "
             f"(bootstrap 95 %: [{lo:.3f}, {hi:.3f}])\n\n" + json.dumps(summary, indent=1) + "\n\n"
             + df[cols].to_markdown(index=False, floatfmt=".4g") + "\n")
