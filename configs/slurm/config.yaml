@@ -36,6 +36,7 @@ groups:
   - scatmech_simulate=sim
   - ellipsometry_simulate=sim
   - skip_cost=sim
+  - smith_entry=sim
   - merge=analysis
   - difference=analysis
   - scatmech_compare=analysis
