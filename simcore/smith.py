@@ -138,29 +138,72 @@ def sample_height(wx, wy, wz, h, ax, ay, u):
 
 
 @njit(cache=True, inline="always")
+def _erfinv_approx(x):
+    """Inverse error function to ~1e-7 relative (M. Giles, "Approximating the erfinv function",
+    GPU Computing Gems, 2011, single-precision branch): a starting point only."""
+    w = -math.log(max((1.0 - x) * (1.0 + x), 1e-300))
+    if w < 5.0:
+        w -= 2.5
+        p = 2.81022636e-08
+        p = 3.43273939e-07 + p * w
+        p = -3.5233877e-06 + p * w
+        p = -4.39150654e-06 + p * w
+        p = 0.00021858087 + p * w
+        p = -0.00125372503 + p * w
+        p = -0.00417768164 + p * w
+        p = 0.246640727 + p * w
+        p = 1.50140941 + p * w
+    else:
+        w = math.sqrt(w) - 3.0
+        p = -0.000200214257
+        p = 0.000100950558 + p * w
+        p = 0.00134934322 + p * w
+        p = -0.00367342844 + p * w
+        p = 0.00573950773 + p * w
+        p = -0.0076224613 + p * w
+        p = 0.00943887047 + p * w
+        p = 1.00167406 + p * w
+        p = 2.83297682 + p * w
+    return p * x
+
+
+@njit(cache=True, inline="always")
 def _visible_slope_x(cos_t, sin_t, u):
     """Slope ``x`` of the unit-roughness Beckmann slopes visible from ``theta`` (the marginal of
-    ``max(0, cos - x sin) exp(-x^2 - y^2)``, ``x < cot theta``) at CDF value ``u``: safeguarded
-    Newton iterations in double precision.  Returns NaN when no facet is visible."""
+    ``max(0, cos - x sin) exp(-x^2 - y^2)``, ``x < cot theta``) at CDF value ``u``.
+
+    Safeguarded Newton iterations on the CDF in double precision (to 1e-12 of the projected
+    area, or a step below 1e-13), from the approximate inverse of W. Jakob's Mitsuba renderer
+    (``b = erf(cot) - (1 + erf(cot)) (1 - u)^fit(theta)`` in the erf domain), so that one or two
+    steps usually suffice.  Returns NaN when no facet is visible."""
     cot = cos_t / sin_t if sin_t > 0.0 else np.inf
     # unnormalised CDF: F(x) = sin/(2 sqrt pi) exp(-x^2) + cos/2 erfc(-x); F(cot) = projected area
-    area = 0.5 * _INV_SQRT_PI * sin_t * math.exp(-cot * cot) + 0.5 * cos_t * math.erfc(-cot)
+    erfc_cot = math.erfc(-cot)  # 1 + erf(cot)
+    area = 0.5 * _INV_SQRT_PI * sin_t * math.exp(-cot * cot) + 0.5 * cos_t * erfc_cot
     if not area > 1e-300:
         return np.nan
     target = u * area
     lo, hi = min(cot, 0.0) - 8.0, min(cot, 8.0)  # F below lo, and above 8, is below 1e-27 of the area
-    x = min(max(0.0, lo), hi) if cot > 0.0 else cot - 0.5
+    theta = math.atan2(sin_t, cos_t)
+    fit = 1.0 + theta * (-0.876 + theta * (0.4265 - 0.0594 * theta))
+    c = erfc_cot - 1.0
+    x = _erfinv_approx(c - (1.0 + c) * (1.0 - u) ** fit)
+    if not lo < x < hi:
+        x = 0.5 * (lo + hi)
     for _ in range(100):
-        f = 0.5 * _INV_SQRT_PI * sin_t * math.exp(-x * x) + 0.5 * cos_t * math.erfc(-x) - target
+        e = math.exp(-x * x)
+        f = 0.5 * _INV_SQRT_PI * sin_t * e + 0.5 * cos_t * math.erfc(-x) - target
+        if abs(f) <= 1e-12 * area:
+            return x
         if f > 0.0:
             hi = x
         else:
             lo = x
-        df = _INV_SQRT_PI * math.exp(-x * x) * (cos_t - sin_t * x)
+        df = _INV_SQRT_PI * e * (cos_t - sin_t * x)
         x_new = x - f / df if df > 0.0 else 0.5 * (lo + hi)
         if not lo < x_new < hi:
             x_new = 0.5 * (lo + hi)
-        if abs(x_new - x) <= 1e-12 * (1.0 + abs(x)) or hi - lo <= 1e-14 * (1.0 + abs(x)):
+        if abs(x_new - x) <= 1e-13 * (1.0 + abs(x)):
             return x_new
         x = x_new
     return x
@@ -287,30 +330,77 @@ def warm_up(setup: TraceSetup, stack: SmithStack):
     trace_chunk(setup, stack, 64, np.random.default_rng(0))
 
 
+@dataclass
+class Walks:
+    """The photons of one :func:`walk`, per launch row: how each ended and what it carries."""
+
+    exit_side: np.ndarray  # (n,) EXIT_UP, EXIT_DOWN, or 0 (absorbed, capped)
+    exit_nint: np.ndarray  # (n,) interactions (scattering order; index-matched passages excluded)
+    exit_d: np.ndarray  # (n, 3) final direction
+    exit_ex: np.ndarray  # (n, 3) final frame axis
+    pol: np.ndarray | None  # (n, K, 4, m) polarised states (the tracer's per-thread scratch)
+    nonpol: np.ndarray | None  # (n, K) non-polarised weights (likewise)
+    ca: np.ndarray  # (n,) cosine and sine of each launch azimuth
+    sa: np.ndarray
+    tally: np.ndarray  # the counters of walk_loop (indices T_*)
+
+
+def walk(setup: TraceSetup, stack: SmithStack, n: int, rng) -> Walks:
+    """Launch ``n`` photons as the heightfield tracer does (:func:`~simcore.tracer.launch_beams`)
+    and walk them (:func:`walk_loop`); the weight arrays are reused by the next call in the thread."""
+    check_kernel_cache()
+    d, ex, ca, sa, pol, nonpol = launch_beams(setup, n, rng)
+    media = setup.media_index
+    matched = np.all(media[:-1] == media[1:], axis=1)
+    w = Walks(exit_side=np.zeros(n, np.int8), exit_nint=np.zeros(n, np.int64), exit_d=np.zeros((n, 3)),
+              exit_ex=np.zeros((n, 3)), pol=pol, nonpol=nonpol, ca=ca, sa=sa, tally=np.zeros(12, np.int64))
+    walk_loop(rng, d, ex, stack.alphas, matched, (media, setup.opaque, dispersive_interfaces(media)),
+              mueller_module.STOKES_S3_SIGN, P_MIN, _NO_STATE if pol is None else pol, pol is not None,
+              _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None, setup.max_interactions, w.exit_side,
+              w.exit_d, w.exit_ex, w.exit_nint, w.tally)
+    return w
+
+
 def trace_chunk(setup: TraceSetup, stack: SmithStack, n: int, rng, into: ChunkSums | None = None) -> ChunkSums:
     """Walk ``n`` photons; add their sums (sensors, energy, counters, timings) to ``into`` (a new
     :class:`~simcore.tracer.ChunkSums` when None) and return it.  ``casts`` counts facet events."""
     t_start = time.perf_counter()
-    check_kernel_cache()
     out = into if into is not None else ChunkSums()
     counters = {key: 0 for key in COUNTERS}
     counters["launched"] = n
-    d, ex, ca, sa, pol, nonpol = launch_beams(setup, n, rng)
-    media = setup.media_index
-    matched = np.all(media[:-1] == media[1:], axis=1)
-    exit_side, exit_nint = np.zeros(n, np.int8), np.zeros(n, np.int64)
-    exit_d, exit_ex = np.zeros((n, 3)), np.zeros((n, 3))
-    tally = np.zeros(12, np.int64)
-    walk_loop(rng, d, ex, stack.alphas, matched, (media, setup.opaque, dispersive_interfaces(media)),
-              mueller_module.STOKES_S3_SIGN, P_MIN, _NO_STATE if pol is None else pol, pol is not None,
-              _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None, setup.max_interactions, exit_side, exit_d,
-              exit_ex, exit_nint, tally)
-    record_tally(setup, tally, counters, out)
+    w = walk(setup, stack, n, rng)
+    record_tally(setup, w.tally, counters, out)
     exits = _Exits()
-    record_exits(exits, exit_side, np.zeros(n, np.int64), exit_d, exit_ex, exit_nint, ca, sa)
+    record_exits(exits, w.exit_side, np.zeros(n, np.int64), w.exit_d, w.exit_ex, w.exit_nint, w.ca, w.sa)
     counters["hit"] = n - counters["missed"]
     for key in COUNTERS:
         out.counters[key] += counters[key]
-    _bin_exits(setup, exits, out, setup.n_channels, pol, nonpol)
+    _bin_exits(setup, exits, out, setup.n_channels, w.pol, w.nonpol)
     out.trace_s += time.perf_counter() - t_start
     return out
+
+
+# ----------------------------------------------------------------------------- for validation
+def stack_walks(etas, alphas, theta_deg: float, n: int, seed: int, random_azimuth: bool = True,
+                max_interactions: int = 256, channels: int = 1) -> Walks:
+    """:func:`walk` of ``n`` photons (polarised Stokes and non-polarised, unpolarised input) on
+    the stack of vacuum over the media ``etas`` (one complex index per medium, top first; the
+    bottom one opaque when it absorbs) with Beckmann roughness ``alphas`` (a number or
+    ``(alpha_x, alpha_y)`` per interface), every channel alike; seeded with ``seed``."""
+    media = np.array([[1.0 + 0j] * channels] + [[complex(e)] * channels for e in etas])
+    opaque = np.array([False] * (len(etas) - 1) + [complex(etas[-1]).imag != 0.0])
+    setup = TraceSetup(theta_deg=theta_deg, n_channels=channels, media_index=media, opaque=opaque, pol_columns=1,
+                       nonpol=True, random_azimuth=random_azimuth, lower_sensor=True, sensor_resolution=16,
+                       max_interactions=max_interactions)
+    stack = SmithStack(np.array([a if isinstance(a, tuple) else (a, a) for a in alphas], float))
+    return walk(setup, stack, n, np.random.default_rng(seed))
+
+
+def exit_fraction(w: Walks, side: int, orders, mode: str = "nonpol") -> tuple[float, float]:
+    """Mean and standard error over the photons of ``w`` of the weight (channel 0; ``mode``
+    "nonpol" or "pol" for ``s0``) that left on ``side`` (EXIT_UP, EXIT_DOWN) after a number of
+    events in ``orders`` (3 stands for 3 or more)."""
+    weight = w.nonpol[:, 0] if mode == "nonpol" else w.pol[:, 0, 0, 0]
+    sel = (w.exit_side == side) & np.isin(np.minimum(w.exit_nint, 3), orders)
+    x = np.where(sel, weight, 0.0)
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x)))
