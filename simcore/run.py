@@ -11,7 +11,6 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 
 from . import io
 from .engine import RunOptions, package_versions, simulate
