@@ -69,7 +69,7 @@ class RunOptions:
     #: how several workers run: "threads" (sharing one Embree scene) or "processes" (forked,
     #: each inheriting the scene); None: :data:`PARALLEL`.  Results do not depend on it.
     parallel: str | None = None
-    #: run the paired pilot (:mod:`simcore.pilot`) and skip polarisation when its bound on the
+    #: ask the fast model, then where needed the brute-force pilot (:mod:`simcore.pilot`), and skip polarisation when the bound on the
     #: largest difference magnitude is below this, in (0, 1); None: no pilot
     tolerance: float | None = None
     #: photons per seeded chunk (the random streams, hence the results, depend on it)

@@ -27,7 +27,7 @@ default-resources:
   cpus_per_task: 1
 # Many short jobs cost more in queueing than in work: the simulations are grouped, N independent
 # jobs of a kind to one SLURM job run one after the other on one core (the group's runtime request
-# is the sum of its members'): the campaign's chunks in group `campaign`, the small fixed-size
+# is the sum of its members'): the campaign's chunks and the fast model's entries in group `campaign`, the small fixed-size
 # Heitz, SCATMECH, ellipsometry and skip-cost chunks in group `sim`. Snakemake 9.27 merges groups
 # again at every DAG update, so a group can hold up to about the square of its group-components
 # (64 members with 8 were seen); hence the small number for the campaign, whose rounds come from
@@ -43,6 +43,7 @@ groups:
   - scatmech_simulate=sim
   - ellipsometry_simulate=sim
   - skip_cost=sim
+  - smith_entry=campaign
   - scatmech_compare=analysis
 group-components:
   - campaign=3
