@@ -35,7 +35,10 @@ PYEOF
 )
 for table in "$OUTDIR"/summary/summary.md "$OUTDIR"/summary/summary_by_angle.csv "$OUTDIR"/summary/verdict.csv \
              "$OUTDIR"/summary/status_counts.json "$OUTDIR"/summary/stability.md "$OUTDIR"/heitz/heitz_comparison.md "$OUTDIR"/scatmech/scatmech_comparison.md \
-             "$OUTDIR"/accuracy/accuracy_summary.md "$OUTDIR"/accuracy/planner_decisions.md "$OUTDIR"/accuracy/skip_savings.md "$OUTDIR"/accuracy/realisation.md; do
+             "$OUTDIR"/accuracy/accuracy_summary.md "$OUTDIR"/accuracy/planner_decisions.md "$OUTDIR"/accuracy/planner_decisions.csv \
+             "$OUTDIR"/accuracy/skip_savings.md "$OUTDIR"/accuracy/realisation.md \
+             "$OUTDIR"/smith/smith_compare.md "$OUTDIR"/smith/smith_compare.csv "$OUTDIR"/smith/smith_compare.png \
+             "$OUTDIR"/decision_map/decision_map.md "$OUTDIR"/decision_map/decision_map.csv "$OUTDIR"/decision_map/decision_map.png; do
   if [ -f "$table" ]; then cp "$table" reports/; fi
 done
 for fig in summary.png threshold_dependence.png cost.png; do
