@@ -25,28 +25,27 @@ default-resources:
   mem_mb: 2000
   runtime: 30
   cpus_per_task: 1
-# Many short jobs cost more in queueing than in work: the simulations are grouped, N independent
-# jobs of a kind to one SLURM job run one after the other on one core (the group's runtime request
-# is the sum of its members'): the campaign's chunks and the fast model's entries in group `campaign`, the small fixed-size
-# Heitz, SCATMECH, ellipsometry and skip-cost chunks in group `sim`. Snakemake 9.27 merges groups
-# again at every DAG update, so a group can hold up to about the square of its group-components
-# (64 members with 8 were seen); hence the small number for the campaign, whose rounds come from
-# the checkpoint `allocate`. The rules that read the checkpoint's allocation (merge, difference,
-# and after them the tables and figures) run on the submitting node (`localrule: True` in the rule
-# files): a group formed before a checkpoint update keeps a stale copy of such a job (input
-# "<TBD>") beside the updated one and the run records a wrong input set for it, so that a dry run
-# afterwards wanted to redo 5-7 of the 64 campaign merges. They take seconds each. So do the
-# interval estimates between allocation rounds (they feed `allocate`, which also runs there).
+# Many short jobs cost more in queueing than in work: the small fixed-size simulations (Heitz,
+# SCATMECH, ellipsometry and skip-cost chunks) are grouped, N independent jobs of a kind to one
+# SLURM job run one after the other on one core (the group's runtime request is the sum of its
+# members'), and so are the SCATMECH comparisons. The campaign's chunks (simulate_campaign) and the
+# fast model's entries (smith_entry) are submitted one SLURM job each: grouped, Snakemake 9.27 put
+# 26 of the smoke preset's chunks and 16 of its fast-model entries into two group jobs each, so
+# they ran twice and rewrote outputs that the interval estimates had already read (a dry run
+# afterwards wanted to redo the estimates, allocation and merges); groups also grew past
+# group-components at DAG updates (64 members with 8). The rules that read the checkpoint's
+# allocation (merge, difference, and after them the tables and figures) run on the submitting node
+# (`localrule: True` in the rule files): grouped, a group formed before the checkpoint update kept
+# a stale copy of such a job (input "<TBD>") and the run recorded a wrong input set for it. They
+# take seconds each. So do the interval estimates between allocation rounds (they feed `allocate`,
+# which also runs there).
 groups:
-  - simulate_campaign=campaign
   - simulate=sim
   - scatmech_simulate=sim
   - ellipsometry_simulate=sim
   - skip_cost=sim
-  - smith_entry=campaign
   - scatmech_compare=analysis
 group-components:
-  - campaign=3
   - sim=8
   - analysis=8
 set-resources:
