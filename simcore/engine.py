@@ -21,6 +21,7 @@ import os
 import platform
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 
@@ -245,8 +246,6 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
             if bar is not None:
                 bar.update(sum(n for _, n in task[1]))
     elif (parallel or PARALLEL) == "threads":
-        from concurrent.futures import ThreadPoolExecutor
-
         with ThreadPoolExecutor(workers) as pool:  # map yields in slot order: each slot is added, then dropped
             for slot, total in pool.map(lambda task: _trace_chunks(stack, setup, task, ChunkSums()), tasks):
                 sums.add(total)
