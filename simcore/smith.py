@@ -239,13 +239,16 @@ def sample_visible_normal(wix, wiy, wiz, ax, ay, u1, g2, out):
 
 # ----------------------------------------------------------------------------- the walk
 @njit(cache=True, nogil=True)
-def walk_loop(rng, d, ex, alphas, matched, media, s3_sign, p_min, pol, has_pol, nonpol, has_nonpol, max_interactions,
-              exit_side, exit_d, exit_ex, exit_nint, tally):
+def walk_loop(rng, photons, surfaces, media, weights, settings, max_interactions, exits, tally):
     """Every photon of a chunk, one after the other, from launch to exit (in place on ``d``, ``ex``).
 
-    ``alphas``: :attr:`SmithStack.alphas`; ``matched``: per interface, index-matched in every
-    channel (passed without an event); ``media``: ``(relative_index, opaque, dispersive)`` as for
-    :func:`~simcore.tracer.scatter_events`.  Per photon, the state is the interface ``j`` it is
+    The arguments are bundles (tuples), as :func:`~simcore.tracer.trace_loop` takes them:
+    ``photons`` = ``(d, ex)``: the launch directions and frame axes; ``surfaces`` =
+    ``(alphas, matched)``: :attr:`SmithStack.alphas`, and per interface whether it is
+    index-matched in every channel (passed without an event); ``media`` =
+    ``(relative_index, opaque, dispersive)``, ``weights`` = ``(pol, has_pol, nonpol, has_nonpol)``:
+    as for :func:`~simcore.tracer.scatter_events`; ``settings`` = ``(s3_sign, p_min)``; ``exits`` =
+    ``(exit_side, exit_d, exit_ex, exit_nint)``.  Per photon, the state is the interface ``j`` it is
     at, its side (``medium == j``: above, ``j + 1``: below), its height on that microsurface and
     its direction.  Per step: :func:`sample_height` (escape to the neighbouring interface, or out
     of the stack), :func:`sample_visible_normal`, :func:`~simcore.tracer.facet_event`, Russian
@@ -255,8 +258,12 @@ def walk_loop(rng, d, ex, alphas, matched, media, s3_sign, p_min, pol, has_pol, 
     (``exit_side``: ``EXIT_UP`` / ``EXIT_DOWN``, its direction, frame axis and interaction count);
     ``tally``: the counters of :func:`~simcore.tracer.trace_loop` (indices ``T_*``), added to.
     """
+    d, ex = photons
+    alphas, matched = surfaces
     relative_index, opaque, dispersive = media
-    weights = (pol, has_pol, nonpol, has_nonpol)
+    pol, has_pol, nonpol, has_nonpol = weights
+    s3_sign, p_min = settings
+    exit_side, exit_d, exit_ex, exit_nint = exits
     n_if = alphas.shape[0]
     scratch = event_scratch(relative_index.shape[2])
     n_up = np.empty(3)
@@ -355,10 +362,10 @@ def walk(setup: TraceSetup, stack: SmithStack, n: int, rng) -> Walks:
     matched = np.all(media[:-1] == media[1:], axis=1)
     w = Walks(exit_side=np.zeros(n, np.int8), exit_nint=np.zeros(n, np.int64), exit_d=np.zeros((n, 3)),
               exit_ex=np.zeros((n, 3)), pol=pol, nonpol=nonpol, ca=ca, sa=sa, tally=np.zeros(N_TALLY, np.int64))
-    walk_loop(rng, d, ex, stack.alphas, matched, (relative_indices(media), setup.opaque, dispersive_interfaces(media)),
-              mueller_module.STOKES_S3_SIGN, P_MIN, _NO_STATE if pol is None else pol, pol is not None,
-              _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None, setup.max_interactions, w.exit_side,
-              w.exit_d, w.exit_ex, w.exit_nint, w.tally)
+    weights = (_NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None)
+    walk_loop(rng, (d, ex), (stack.alphas, matched), (relative_indices(media), setup.opaque, dispersive_interfaces(media)),
+              weights, (mueller_module.STOKES_S3_SIGN, P_MIN), setup.max_interactions,
+              (w.exit_side, w.exit_d, w.exit_ex, w.exit_nint), w.tally)
     return w
 
 

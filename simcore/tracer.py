@@ -481,22 +481,41 @@ def _time_to_edge_scalar(x, d, half):
 
 
 @njit(cache=True, nogil=True)
-def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, valid, rng, pos, d, ex, medium, nint, passes, wraps, ids, geometry,
-               relative_index, opaque, dispersive, s3_sign, p_min, eps, pol, has_pol, nonpol, has_nonpol, half, periodic, z_top,
-               z_bottom, max_interactions, coherent, exit_side, exit_step, exit_d, exit_ex, exit_nint, tally):
-    """Every bounce of a chunk in compiled code (casts with ``rtcIntersect16`` if ``packets``, else
-    ``rtcIntersect1``; ``rayhit``, ``valid``: the matching buffers of :mod:`~simcore.embree_c`): the loop of :func:`trace_chunk`'s reference
-    path (``CAST_BACKEND = "embreex"``) step for step, with the same random draws in the same
-    order, so its results are bit-identical.
+def trace_loop(cast, rng, photons, geometry, media, weights, settings, patch, limits, exits, tally):
+    """Every bounce of a chunk in compiled code: the loop of :func:`trace_chunk`'s reference path
+    (``CAST_BACKEND = "embreex"``) step for step, with the same random draws in the same order,
+    so its results are bit-identical.
 
-    The live photons are the leading rows of ``pos, d, ex, medium, nint, passes, wraps, ids``
-    (compacted in place, in launch order).  Per step: cast them all (Embree C API), classify the
-    misses as :func:`_classify_misses` does (exits up / down, edge wraps, lost), one
-    :func:`scatter_events` over the rest, Russian roulette and the bounce cap.  An exit is
-    recorded by photon id: ``exit_side`` (EXIT_UP / EXIT_DOWN), ``exit_step``, its direction
-    ``exit_d``, frame axis ``exit_ex`` and interaction count ``exit_nint``.  ``tally``: the
-    counters and diagnostics (indices ``T_*``), added to.
+    The arguments are bundles (tuples), as :func:`scatter_events` takes them:
+
+    - ``cast`` = ``(intersect1, intersect16, packets, scene, clock_gettime, rayhit, valid)``: the
+      Embree C entry points and scene handle of :mod:`~simcore.embree_c`; casts with
+      ``rtcIntersect16`` if ``packets``, else ``rtcIntersect1``, into the matching buffers
+      ``rayhit``, ``valid``;
+    - ``photons`` = ``(pos, d, ex, medium, nint, passes, wraps, ids)``: the live photons are their
+      leading rows (compacted in place, in launch order);
+    - ``geometry``, ``media`` = ``(relative_index, opaque, dispersive)``, ``weights`` =
+      ``(pol, has_pol, nonpol, has_nonpol)``, ``settings`` = ``(s3_sign, p_min, eps)``: as
+      :func:`scatter_events`;
+    - ``patch`` = ``(half, periodic, z_top, z_bottom)``: the half width of the square patch, whether
+      photons wrap at its edges, and the heights above and below which a photon has left;
+    - ``limits`` = ``(max_interactions, coherent)``: the bounce cap, and whether each step's rays
+      are cast in Morton order of their origin cells;
+    - ``exits`` = ``(exit_side, exit_step, exit_d, exit_ex, exit_nint)``: an exit is recorded by
+      photon id: its side (EXIT_UP / EXIT_DOWN), step, direction, frame axis and interaction count;
+    - ``tally``: the counters and diagnostics (indices ``T_*``), added to.
+
+    Per step: cast the live photons (Embree C API), classify the misses as
+    :func:`_classify_misses` does (exits up / down, edge wraps, lost), one :func:`scatter_events`
+    over the rest, then Russian roulette and the bounce cap.
     """
+    intersect1, intersect16, packets, scene, clock_gettime, rayhit, valid = cast
+    pos, d, ex, medium, nint, passes, wraps, ids = photons
+    relative_index, opaque, dispersive = media
+    pol, has_pol, nonpol, has_nonpol = weights
+    half, periodic, z_top, z_bottom = patch
+    max_interactions, coherent = limits
+    exit_side, exit_step, exit_d, exit_ex, exit_nint = exits
     n_if = relative_index.shape[0]
     bottom_open = not opaque[n_if - 1]
     n = pos.shape[0]
@@ -508,11 +527,9 @@ def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, v
     low = np.empty(n, np.int64)
     order, keys = np.empty(n, np.int64), np.empty(n, np.int64)
     timespec = np.zeros(2, np.int64)
-    media_bundle = (relative_index, opaque, dispersive)  # the bundles of scatter_events
-    weights = (pol, has_pol, nonpol, has_nonpol)
-    settings = (s3_sign, p_min, eps)
     m, step = n, 0
     while m > 0:
+        # ---- cast the live photons' rays (in Morton order of their origin cells if coherent)
         t0 = embree_c.monotonic_ns(clock_gettime, timespec)
         if coherent:
             embree_c.coherent_order(pos[:m], d[:m], half, order[:m], keys[:m])
@@ -589,7 +606,7 @@ def trace_loop(intersect1, intersect16, packets, scene, clock_gettime, rayhit, v
         # ---- one scattering event per photon that hit
         u = rng.random(m)
         scatter_events((hit[:m], iface[:m], prim[:m], bary[:m]), (ids[:m], pos[:m], d[:m], ex[:m], medium[:m], nint[:m]),
-                       geometry, media_bundle, weights, u, settings, (new_d[:m], new_pos[:m], status[:m], max_weight[:m]))
+                       geometry, media, weights, u, settings, (new_d[:m], new_pos[:m], status[:m], max_weight[:m]))
         t1 = embree_c.monotonic_ns(clock_gettime, timespec)
         tally[T_EVENT_NS] += t1 - t0
         t0 = t1
@@ -828,13 +845,15 @@ def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, co
     exit_d, exit_ex = np.zeros((n, 3)), np.zeros((n, 3))
     tally = np.zeros(N_TALLY, np.int64)
     rayhit, valid = embree_c.packet_buffer()  # serves single rays too
-    trace_loop(scene.intersect1, scene.intersect16, PACKET_CASTS, scene.handle, embree_c.CLOCK_GETTIME, rayhit, valid,
-               rng, ph.pos, ph.d, ph.ex, ph.medium, ph.nint, ph.passes, ph.wraps, ph.id, stack.packed_geometry,
-               relative_indices(setup.media_index), setup.opaque, dispersive, mueller_module.STOKES_S3_SIGN, P_MIN, eps,
-               _NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol,
-               nonpol is not None, 0.5 * stack.size, stack.periodic, stack.interfaces[0].z_max,
-               stack.interfaces[-1].z_min, setup.max_interactions, COHERENT_CASTS, exit_side, exit_step, exit_d, exit_ex,
-               exit_nint, tally)
+    cast = (scene.intersect1, scene.intersect16, PACKET_CASTS, scene.handle, embree_c.CLOCK_GETTIME, rayhit, valid)
+    photons = (ph.pos, ph.d, ph.ex, ph.medium, ph.nint, ph.passes, ph.wraps, ph.id)
+    media = (relative_indices(setup.media_index), setup.opaque, dispersive)
+    weights = (_NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None)
+    settings = (mueller_module.STOKES_S3_SIGN, P_MIN, eps)
+    patch = (0.5 * stack.size, stack.periodic, stack.interfaces[0].z_max, stack.interfaces[-1].z_min)
+    exits_out = (exit_side, exit_step, exit_d, exit_ex, exit_nint)
+    trace_loop(cast, rng, photons, stack.packed_geometry, media, weights, settings, patch,
+               (setup.max_interactions, COHERENT_CASTS), exits_out, tally)
     scene.check("rtcIntersect16" if PACKET_CASTS else "rtcIntersect1")
     record_tally(setup, tally, counters, out)
     record_exits(exits, exit_side, exit_step, exit_d, exit_ex, exit_nint, ph.ca, ph.sa)
