@@ -39,6 +39,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 BASELINE_TARGET_SPEEDUP = 2.0
 TARGET_CAST_FRACTION = 0.80
 TARGET_TWO_WORKERS = 1.85
+#: Snakemake's own CPU time, as a fraction of the campaign's
+TARGET_SNAKEMAKE_OVERHEAD = 0.03
 SCENES = os.path.join(HERE, "..", "configs", "scenes")
 
 
@@ -286,7 +288,24 @@ def compare_with_baseline(rev: str, cases, resolution: int, photons: int, scalin
               f"{med(sc['current']) / med(sc['baseline']):7.2f}  current >= {mitsuba['target']:g} (moonshot >= 1); "
               f"Mitsuba {rate:.0f} photons/s, {mitsuba['workers']} workers, {mitsuba['photons']:.0e} photons, "
               f"mesh {mitsuba['resolution']}^2, {mitsuba['theta_deg']:g} deg")
-    print("  Snakemake's overhead (target <= 3 % of the campaign's CPU time): not measured here")
+    snakemake_overhead()
+
+
+def snakemake_overhead(record: str = os.path.join(HERE, "..", "reports", "snakemake_cpu.json")):
+    """Snakemake's own share of the default campaign's CPU time, from the record that
+    ``scripts/campaign.sh`` writes (``scripts/snakemake_cpu.py``: scheduler process plus the
+    script preambles, against everything).  A campaign takes about an hour, so it is not rerun
+    here; the baseline is the issue's own figure for acc8cd2 (about 12 of 80 CPU-min)."""
+    name = "Snakemake's overhead, default campaign"
+    if not os.path.exists(record):
+        print(f"  {name:46s} {'no record':>10s}  (run: bash scripts/campaign.sh; target <= {100 * TARGET_SNAKEMAKE_OVERHEAD:g} %)")
+        return
+    import json
+
+    r = json.load(open(record))
+    print(f"  {name:46s} {100 * r['overhead_fraction']:9.1f}% {'~15 %':>10s} {'':7s}  current <= {100 * TARGET_SNAKEMAKE_OVERHEAD:g} %; "
+          f"scheduler {r['scheduler_cpu_s']:.0f} s + preambles {r['preamble_cpu_s']:.0f} s of {r['cpu_s']:.0f} CPU-s, "
+          f"{r['jobs_finished']} jobs ({os.path.relpath(record)}; baseline: the issue's ~12 of ~80 CPU-min)")
 
 
 def bench_mesh():

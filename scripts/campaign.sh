@@ -11,7 +11,9 @@ PY=${PYTHON:-python3}
 CORES=${CORES:-2}
 started=$(date -u +%Y-%m-%dT%H:%M:%SZ)
 t0=$(date +%s)
-$PY -m snakemake campaign_summary --cores "$CORES" "$@"
+# the campaign part runs under scripts/snakemake_cpu.py, which accounts for Snakemake's own CPU time
+mkdir -p reports
+$PY scripts/snakemake_cpu.py reports/snakemake_cpu.json campaign_summary --cores "$CORES" "$@"
 t1=$(date +%s)
 $PY -m snakemake --cores "$CORES" "$@"
 t2=$(date +%s)
@@ -52,7 +54,8 @@ dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=
 cfg = json.load(open(os.path.join(outdir, "summary", "status_counts.json"))) if os.path.exists(os.path.join(outdir, "summary", "status_counts.json")) else None
 prov = {"commit": commit, "uncommitted_changes": dirty, "snakemake_args": args or "(default preset)", "outdir": outdir,
         "started_utc": started, "wall_s": {"campaign_summary": int(campaign_s), "default_target": int(all_s)},
-        "cores": int(cores), "machine_cores": os.cpu_count(), "status_counts": cfg}
+        "cores": int(cores), "machine_cores": os.cpu_count(), "status_counts": cfg,
+        "campaign_cpu": json.load(open("reports/snakemake_cpu.json"))}
 json.dump(prov, open("reports/provenance.json", "w"), indent=1)
 print(json.dumps(prov, indent=1))
 PYEOF
