@@ -11,7 +11,8 @@ Snakemake runs in this process, so the split is exact rather than sampled:
 - *preamble*: the part of the jobs' CPU that Snakemake adds to each ``script:`` job (importing
   ``snakemake.logging`` and ``snakemake.iocontainers`` in the job's interpreter to unpickle its
   ``snakemake`` object). It is measured here once, in a fresh interpreter, and multiplied by the
-  number of ``script:`` jobs the run finished (from Snakemake's log).
+  number of ``script:`` jobs the run finished (from Snakemake's log, which ``--quiet`` leaves
+  without them).
 
 Snakemake's overhead = (scheduler + preamble) / (scheduler + jobs). The interpreter start-up that
 any job pays is counted as the job's. OUT.json gets the figures; Snakemake's exit status is kept.
@@ -52,10 +53,10 @@ def finished_jobs(log_dir: str, started: float) -> dict[str, int]:
     return counts
 
 
-def script_rules() -> set[str]:
-    """Names of the workflow's rules that run a ``script:``."""
+def script_rules(root: str = ".") -> set[str]:
+    """Names of the rules that run a ``script:``, in the workflow at ``root``."""
     names = set()
-    for path in glob.glob("workflow/rules/*.smk") + ["Snakefile"]:
+    for path in glob.glob(os.path.join(root, "workflow", "rules", "*.smk")) + [os.path.join(root, "Snakefile")]:
         if not os.path.exists(path):
             continue
         rule = None
