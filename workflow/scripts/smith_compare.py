@@ -129,8 +129,13 @@ with open(sm.log[0], "w") as log:
     cols = ["entry", "R_single_brute", "R_single_smith", "R_multi_brute", "R_multi_smith", "T_brute", "T_smith",
             "adm_brute", "adm_brute_low", "adm_brute_high", "adm_smith", "adm_smith_low", "adm_smith_high",
             "time_s_brute", "cpu_s_smith", "cpu_s_smith_at_brute_width", "time_ratio_equal_width"]
+    outside = df[~(df["energy_max_abs_diff"] <= ENERGY_AGREEMENT)]
+    energy_note = (f"Energy splits differ by more than {ENERGY_AGREEMENT:g} in {len(outside)} entries: "
+                   + ", ".join(f"{e} ({d:.3f})" for e, d in zip(outside["entry"], outside["energy_max_abs_diff"]))
+                   + ". docs/smith_model.md section 5 traces the difference (scripts/smith_energy_gap.py).\n\n"
+                   if len(outside) else "")
     text = (f"Spearman rank correlation of max ADM over {n} entries: {rho:.3f} "
-            f"(bootstrap 95 %: [{lo:.3f}, {hi:.3f}])\n\n" + json.dumps(summary, indent=1) + "\n\n"
+            f"(bootstrap 95 %: [{lo:.3f}, {hi:.3f}])\n\n" + energy_note + json.dumps(summary, indent=1) + "\n\n"
             + df[cols].to_markdown(index=False, floatfmt=".4g") + "\n")
     wfcommon.write_text_atomic(sm.output.md, text)
 
