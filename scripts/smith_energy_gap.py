@@ -18,7 +18,7 @@ rest are smooth (alpha = 0.1) ior-1.5 coats over metal, where the Smith walk's R
 * ``nint``: reflected energy by interaction count for both models (and the counters).
 
 Every run traces one worker, ``--photons`` photons in chunks of ``--chunk-photons`` (chunk ``c``
-draws from ``SeedSequence(seed, spawn_key=(c,))``, as the engine does), polarised Stokes
+draws from :func:`simcore.engine.chunk_rng`, as in the engine), polarised Stokes
 vectors only, all the scene's wavelengths, a small sensor (the energy split does not depend on
 it).  Energies are means over the wavelengths of the polarised S0; standard errors are over the
 chunks (independent batches).  CPU s is the process time of the run.
@@ -111,8 +111,7 @@ def trace(scene, model: str, theta_deg: float, photons: int, chunk: int, seed: i
     per_chunk, total = [], tracer.ChunkSums()
     with hist.recording() if hist is not None else contextlib.nullcontext():
         for c, n in enumerate(engine.chunk_sizes(photons, chunk)):
-            rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(c,))))
-            sums = trace_chunk(setup, stack, n, rng, into=tracer.ChunkSums())
+            sums = trace_chunk(setup, stack, n, engine.chunk_rng(seed, c), into=tracer.ChunkSums())
             up, down = sums.energy[("up", "pol")].mean(axis=1), sums.energy[("down", "pol")].mean(axis=1)
             per_chunk.append((sums.counters["hit"], up[0], up[1], down.sum()))
             total.add(sums)

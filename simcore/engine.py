@@ -191,11 +191,16 @@ def _trace_slot(args, total: ChunkSums | None = None):
     return _trace_chunks(stack, setup, args, total, counter)
 
 
+def chunk_rng(seed: int, chunk: int) -> np.random.Generator:
+    """The random stream of chunk ``chunk`` of a run seeded ``seed`` (module docstring)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(chunk,))))
+
+
 def _trace_chunks(stack, setup, args, total: ChunkSums, counter=None):
     """Trace the chunks of ``args = (slot, chunks, seed)`` into ``total``; returns ``(slot, total)``."""
     slot, chunks, seed = args
     for c, n in chunks:
-        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(c,))))
+        rng = chunk_rng(seed, c)
         model_functions(stack)[1](setup, stack, n, rng, into=total)
         if counter is not None:
             with counter.get_lock():
