@@ -13,12 +13,13 @@ started=$(date -u +%Y-%m-%dT%H:%M:%SZ)
 t0=$(date +%s)
 # the campaign part runs under scripts/snakemake_cpu.py, which accounts for Snakemake's own CPU time
 mkdir -p reports
-$PY scripts/snakemake_cpu.py reports/snakemake_cpu.json campaign_summary --cores "$CORES" "$@"
+# configs/local: the local profile (its job rate window keeps Snakemake's own CPU share small)
+$PY scripts/snakemake_cpu.py reports/snakemake_cpu.json campaign_summary --profile configs/local --cores "$CORES" "$@"
 t1=$(date +%s)
-$PY -m snakemake --cores "$CORES" "$@"
+$PY -m snakemake --profile configs/local --cores "$CORES" "$@"
 t2=$(date +%s)
 mkdir -p reports
-$PY -m snakemake --cores "$CORES" --report reports/report.html "$@"
+$PY -m snakemake --profile configs/local --cores "$CORES" --report reports/report.html "$@"
 OUTDIR=$($PY - "$@" <<'PYEOF'
 import sys, yaml
 preset, outdir = "default", None

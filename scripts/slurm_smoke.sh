@@ -84,7 +84,7 @@ T_REPORT=$(now)
 
 if [ "$MAKE_REFERENCE" -eq 1 ]; then
   rm -rf "$REFERENCE"
-  $PY -m snakemake --cores 2 --config preset=smoke "outdir=$REFERENCE" --quiet rules >"$TMP/local-run.log" 2>&1 \
+  $PY -m snakemake --profile configs/local --cores 2 --config preset=smoke "outdir=$REFERENCE" --quiet rules >"$TMP/local-run.log" 2>&1 \
     || { tail -40 "$TMP/local-run.log" >&2; fail "the local --cores 2 run"; }
 fi
 T_LOCAL=$(now)

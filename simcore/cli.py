@@ -24,7 +24,7 @@ from .scene import load_scene
 FLAG_RANGES = {
     "--theta": "[0, 90) degrees", "--photons": "1..1e10", "--seed": "0..2^63-1", "--workers": "1..256",
     "--tolerance": "(0, 1)", "--max-interactions": "1..100000", "--grid-deg": "[0.1, 45]",
-    "--chunk-photons": "1..1e10",
+    "--chunk-photons": "1..1e10", "--batches": "1..1024", "--event-mixture": "[0, 1)",
 }
 
 
@@ -38,6 +38,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _int(text):
+    """A whole number: exact for integer literals (63-bit seeds), ``1e6``-style otherwise."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
     try:
         value = float(text)
     except ValueError:
@@ -67,7 +72,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--chunk-photons", type=_int, default=None,
                    help="photons per seeded chunk (default 65536; the random stream depends on it)")
     r.add_argument("--batch-images", action="store_true",
-                   help="also write batches.npz: S0 images of the 8 independent batches (for intervals)")
+                   help="also write batches.npz: S0 images of the independent batches (for intervals)")
+    r.add_argument("--batches", type=_int, default=None,
+                   help="independent batches: chunk c is summed into batch c mod this (default 8); with --chunk-photons it sets the random streams")
+    r.add_argument("--event-mixture", type=float, default=0.0,
+                   help="defensive mixture beta of the event choice: reflect with (1 - beta) R + beta/2 (default 0: R)")
     r.add_argument("--model", default="heightfield",
                    help="transport model: heightfield (meshes traced, the default) | smith (position-free Smith walk)")
 
@@ -106,8 +115,9 @@ def _dispatch(args) -> int:
             theta_deg=args.theta, photons=args.photons, seed=args.seed, mueller=args.mueller,
             lower_sensor=args.lower_sensor, polarisation=args.polarisation, workers=args.workers, parallel=args.parallel,
             tolerance=args.tolerance, progress=sys.stderr.isatty(), max_interactions=args.max_interactions,
-            batch_images=args.batch_images, model=args.model,
+            batch_images=args.batch_images, model=args.model, event_mixture=args.event_mixture,
             **({"chunk_photons": args.chunk_photons} if args.chunk_photons is not None else {}),
+            **({"batches": args.batches} if args.batches is not None else {}),
         )
         opts.validate()
         summary = run_scene(scene, opts, args.out)

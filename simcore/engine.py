@@ -9,9 +9,10 @@ comparison (:mod:`simcore.analysis.scatmech_compare`) use the same building bloc
 (:func:`heightfield_specs`, :func:`trace_setup`, :func:`trace_photons`).
 
 Photons are traced in fixed chunks of ``CHUNK_PHOTONS``; chunk ``c`` draws from
-``SeedSequence(seed, spawn_key=(c,))`` and is summed into slot ``c mod SUM_SLOTS``; slots are
-added in order at the end.  Results therefore do not depend on the number of workers
-(up to ``SUM_SLOTS``), only on the seed and the photon count.
+``SeedSequence(seed, spawn_key=(c,))`` and is summed into slot ``c mod B``, ``B`` =
+``RunOptions.batches`` (default ``SUM_SLOTS``); slots are added in order at the end.  Results
+therefore do not depend on the number of workers (up to ``B``), only on the seed, the chunk
+size and the photon count; the slots are the run's independent batches.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ MODELS = ("heightfield", "smith")
 
 CHUNK_PHOTONS = 1 << 16
 SUM_SLOTS = 8
+MAX_BATCHES = 1024
 PARALLEL_MODES = ("threads", "processes")
 #: the default of ``RunOptions.parallel``
 PARALLEL = "processes"
@@ -65,7 +67,7 @@ class RunOptions:
     lower_sensor: bool | None = None
     #: "polarised", "unpolarised" or "both" (the paired estimator); None: the scene's ``polarisation``
     polarisation: str | None = None
-    #: workers, 1..256 (at most SUM_SLOTS are used); None: one per CPU
+    #: workers, 1..256 (at most ``batches`` are used); None: one per CPU
     workers: int | None = None
     #: how several workers run: "threads" (sharing one Embree scene) or "processes" (forked,
     #: each inheriting the scene); None: :data:`PARALLEL`.  Results do not depend on it.
@@ -79,8 +81,13 @@ class RunOptions:
     progress: bool = False
     #: bounce cap: a photon is counted ``bounce_capped`` after this many interactions, 1..100000
     max_interactions: int = 256
-    #: also write batches.npz: the S0 images of the SUM_SLOTS independent batches
+    #: also write batches.npz: the S0 images of the ``batches`` independent batches
     batch_images: bool = False
+    #: independent batches (sum slots, 1..MAX_BATCHES): chunk ``c`` is summed into slot ``c mod batches``
+    batches: int = SUM_SLOTS
+    #: defensive mixture of the event choice, in [0, 1): reflect with ``(1 - beta) R + beta / 2``
+    #: instead of ``R`` (:mod:`simcore.tracer`); 0 keeps ``p = R``
+    event_mixture: float = 0.0
     #: the transport model, one of MODELS: "heightfield" (meshes traced with Embree) or "smith"
     #: (position-free walk through Smith microsurfaces, no mesh)
     model: str = "heightfield"
@@ -102,6 +109,11 @@ class RunOptions:
             raise InputError("--tolerance", f"{self.tolerance!r}", "(0, 1)")
         if not isinstance(self.chunk_photons, (int, np.integer)) or not 1 <= self.chunk_photons <= MAX_PHOTONS:
             raise InputError("--chunk-photons", f"{self.chunk_photons!r}", f"1..{MAX_PHOTONS:g}")
+        if isinstance(self.batches, bool) or not isinstance(self.batches, (int, np.integer)) or not 1 <= self.batches <= MAX_BATCHES:
+            raise InputError("--batches", f"{self.batches!r}", f"1..{MAX_BATCHES}")
+        if isinstance(self.event_mixture, bool) or not isinstance(self.event_mixture, (int, float)) \
+                or not 0.0 <= self.event_mixture < 1.0:
+            raise InputError("--event-mixture", f"{self.event_mixture!r}", "[0, 1)")
         if not 1 <= self.max_interactions <= 100000:
             raise InputError("max_interactions", f"{self.max_interactions!r}", "1..100000")
         if self.model not in MODELS:
@@ -154,6 +166,7 @@ def trace_setup(scene: Scene, plan: Plan, opts: RunOptions) -> TraceSetup:
         lower_sensor=plan.lower_sensor,
         sensor_resolution=scene.sensor.resolution,
         max_interactions=opts.max_interactions,
+        event_mixture=float(opts.event_mixture),
     )
 
 
@@ -209,15 +222,15 @@ def _trace_chunks(stack, setup, args, total: ChunkSums, counter=None):
 
 
 def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: int, chunk: int, progress: bool, stack=None,
-                  keep_batches: bool = False, parallel: str | None = None):
+                  keep_batches: bool = False, parallel: str | None = None, batches: int = SUM_SLOTS):
     """Trace ``photons`` photons and return their :class:`ChunkSums`.
 
     Several ``workers`` are threads sharing the stack's one Embree scene (the compiled loop
     runs without the GIL) or forked processes (``parallel``, default :data:`PARALLEL`); either
     way the slots are summed in slot order, so the sums do not depend on it.
 
-    With ``keep_batches`` the returned sums carry ``batches``: :func:`batch_s0` of every non-empty
-    slot, in slot order.
+    Chunk ``c`` is summed into slot ``c mod batches``.  With ``keep_batches`` the returned sums
+    carry ``batches``: :func:`batch_s0` of every non-empty slot, in slot order.
 
     The stack (built from the heightfield ``specs`` unless given; a
     :class:`~simcore.smith.SmithStack` is walked by the Smith model) gets its Embree scene and
@@ -225,9 +238,9 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
     ``setup_s``); forked workers inherit both (copy-on-write) instead of rebuilding them.
     """
     sizes = chunk_sizes(photons, chunk)
-    slots = {s: [] for s in range(SUM_SLOTS)}
+    slots = {s: [] for s in range(batches)}
     for c, n in enumerate(sizes):
-        slots[c % SUM_SLOTS].append((c, n))
+        slots[c % batches].append((c, n))
     tasks = [(s, ch, seed) for s, ch in slots.items() if ch]
     workers = max(1, min(workers, len(tasks)))
     stack = stack if stack is not None else LayerStack(specs)
@@ -262,7 +275,8 @@ def trace_photons(specs, setup: TraceSetup, photons: int, seed: int, workers: in
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
         counter = ctx.Value("q", 0)
         with ctx.Pool(workers, initializer=_worker_init, initargs=(stack, setup, counter)) as pool:
-            pending = pool.map_async(_trace_slot, tasks)
+            # chunksize 1: each slot's sums are pickled back before the worker reuses its accumulator
+            pending = pool.map_async(_trace_slot, tasks, chunksize=1)
             done = 0
             while not pending.ready():
                 pending.wait(0.2)
@@ -290,7 +304,7 @@ def batch_s0(slot_sums: ChunkSums):
     """One slot's upper-sensor S0 sums, both bounce orders: ``(n_hit, pol (R, R, K) | None,
     nonpol (R, R, K) | None)`` (un-normalised weight sums; K = traced channels).
 
-    A slot (the chunks ``c`` with ``c mod SUM_SLOTS == slot``) draws its own random streams, so the
+    A slot (the chunks ``c`` with ``c mod batches == slot``) draws its own random streams, so the
     slots of a run are independent batches: the input of the per-cell standard errors of
     :mod:`simcore.analysis.intervals` (docs/statistics.md)."""
 
@@ -358,7 +372,7 @@ def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
     workers = options.workers or os.cpu_count() or 1
     t_trace = time.perf_counter()
     sums = trace_photons(specs, setup, options.photons, options.seed, workers, options.chunk_photons, options.progress,
-                         stack, keep_batches=options.batch_images, parallel=options.parallel)
+                         stack, keep_batches=options.batch_images, parallel=options.parallel, batches=options.batches)
     trace_s = time.perf_counter() - t_trace
     check_counters(sums.counters)
     n_hit = sums.counters["hit"]
@@ -385,6 +399,8 @@ def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
         "sensor": {"resolution": scene.sensor.resolution, "frame": "xy", "lower": plan.lower_sensor},
         "diagnostics": {"side_mismatch": sums.side_mismatch, "edge_wraps": sums.wraps, "periodic_patch": None if specs is None else stack.periodic, "max_interactions_seen": sums.max_interactions_seen,
                         "max_interactions": options.max_interactions},
+        "estimator": {"event_mixture": float(options.event_mixture), "batches": int(options.batches),
+                      "chunk_photons": int(options.chunk_photons)},
         "timing": {
             "total_s": None,
             "mesh_s": 0.0 if specs is None else stack.mesh_s,

@@ -262,7 +262,7 @@ def walk_loop(rng, photons, surfaces, media, weights, settings, max_interactions
     alphas, matched = surfaces
     relative_index, opaque, dispersive = media
     pol, has_pol, nonpol, has_nonpol = weights
-    s3_sign, p_min = settings
+    s3_sign, p_rule = settings
     exit_side, exit_d, exit_ex, exit_nint = exits
     n_if = alphas.shape[0]
     scratch = event_scratch(relative_index.shape[2])
@@ -306,7 +306,7 @@ def walk_loop(rng, photons, surfaces, media, weights, settings, max_interactions
             sample_visible_normal(-flip * di[0], -flip * di[1], -flip * di[2], ax, ay, u1, g2, n_up)
             tally[T_CASTS] += 1
             status, w_max, medium, side, interacts = facet_event(di, exi, n_up, j, medium, row, media, weights,
-                                                                 rng.random(), s3_sign, p_min, scratch, new_d)
+                                                                 rng.random(), s3_sign, p_rule, scratch, new_d)
             passes += 1
             tally[T_MAX_SEEN] = max(tally[T_MAX_SEEN], passes)
             if status == EVENT_LEAK:
@@ -364,7 +364,7 @@ def walk(setup: TraceSetup, stack: SmithStack, n: int, rng) -> Walks:
               exit_ex=np.zeros((n, 3)), pol=pol, nonpol=nonpol, ca=ca, sa=sa, tally=np.zeros(N_TALLY, np.int64))
     weights = (_NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None)
     walk_loop(rng, (d, ex), (stack.alphas, matched), (relative_indices(media), setup.opaque, dispersive_interfaces(media)),
-              weights, (mueller_module.STOKES_S3_SIGN, P_MIN), setup.max_interactions,
+              weights, (mueller_module.STOKES_S3_SIGN, (P_MIN, float(setup.event_mixture))), setup.max_interactions,
               (w.exit_side, w.exit_d, w.exit_ex, w.exit_nint), w.tally)
     return w
 

@@ -8,9 +8,11 @@ runs the same steps in Python over numpy arrays with embreex's ``run``, and both
 bit-identical results.
 
 Estimator.  At a hit the photon reflects with probability ``p`` = the unpolarised Fresnel
-reflectance averaged over the traced wavelength channels (clamped to
-``[P_MIN, 1 - P_MIN]`` unless it is exactly 0 or 1: index matching, total internal
-reflection, opaque conductors).  ``p`` depends neither on the polarisation state nor on the
+reflectance averaged over the traced wavelength channels, ``R``, optionally mixed with 1/2
+(``p = (1 - beta) R + beta / 2``, the defensive mixture ``TraceSetup.event_mixture = beta``,
+which samples the rare branch of a near-0 or near-1 reflectance more often at a bounded weight
+``<= 1 / (1 - beta)``), and clamped to ``[P_MIN, 1 - P_MIN]`` unless it is exactly 0 or 1: index
+matching, total internal reflection, opaque conductors.  ``p`` depends neither on the polarisation state nor on the
 channel, so one geometric path carries at once
 
 * the polarised state (Stokes vector, or the full Mueller matrix) per channel, multiplied by
@@ -99,6 +101,9 @@ class TraceSetup:
     #: returning ``{key: array}`` sums (added into ``ChunkSums.pol``); ``w``, ``e_x`` are in the
     #: canonical orientation (azimuth randomisation undone), ``order`` 0 single / 1 multiple
     exit_detectors: tuple = ()
+    #: defensive mixture of the event choice: ``p = (1 - beta) R + beta / 2``, beta in [0, 1)
+    #: (0: ``p = R``, the module docstring)
+    event_mixture: float = 0.0
 
 
 @dataclass
@@ -314,16 +319,16 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
     * ``weights = (pol, has_pol, nonpol, has_nonpol)``: the polarised states ``(rows, K, 4, m)``
       and the non-polarised scalar weights ``(rows, K)``, each with its flag;
     * ``u``: one uniform random number per photon (the event choice);
-    * ``settings = (s3_sign, p_min, eps)``: the Stokes s3 sign convention, the clamp of the
-      reflection probability, the start-point offset from the surface;
+    * ``settings = (s3_sign, p_rule, eps)``: the Stokes s3 sign convention, the reflection
+      probability's ``p_rule = (p_min, beta)`` (its clamp and its mixture with 1/2, see
+      :func:`facet_event`), the start-point offset from the surface;
     * ``outputs = (new_d, new_pos, status, max_weight)``: written per photon.
 
     Per photon: the hit point from the barycentrics on its triangle (exactly on the triangle,
     in float64); the side of the hit (the facet's upward normal ``n_up`` against ``d``) decides
     the two media and the relative index ``eta = n2/n1`` per channel; Fresnel reflection
     coefficients for every channel (once when the interface is not dispersive); ``p`` =
-    channel-averaged unpolarised reflectance (clamped to ``[p_min, 1 - p_min]`` unless exactly
-    0 or 1; 1 under total internal reflection and on opaque interfaces); reflect if ``u < p``;
+    channel-averaged unpolarised reflectance (mixed and clamped as :func:`facet_event` says); reflect if ``u < p``;
     rotate the polarised state into the facet's s-p frame and apply the event's Mueller matrix
     divided by ``p`` or ``1 - p``; scale the scalar weights alike; set the new direction, frame
     axis, medium and a start point offset by ``eps`` to the outgoing side.  An index-matched
@@ -337,7 +342,7 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
     active, iface, prim, bary = hits
     ids, pos, d, ex, medium, nint = photons
     vertices, faces, face_normals, face_offsets, vertex_offsets = geometry
-    s3_sign, p_min, eps = settings
+    s3_sign, p_rule, eps = settings
     new_d, new_pos, status, max_weight = outputs
     n = d.shape[0]
     scratch = event_scratch(media[0].shape[2])
@@ -360,7 +365,7 @@ def scatter_events(hits, photons, geometry, media, weights, u, settings, outputs
                          + bv * vertices[v0 + faces[f, 2], q])
             n_up[q] = face_normals[f, q]
         st, w_max, new_medium, side, interacts = facet_event(d[i], ex[i], n_up, j, medium[i], ids[i], media, weights,
-                                                             u[i], s3_sign, p_min, scratch, new_d[i])
+                                                             u[i], s3_sign, p_rule, scratch, new_d[i])
         status[i], max_weight[i] = st, w_max
         if st == EVENT_LEAK:
             continue
@@ -378,7 +383,7 @@ def event_scratch(k_channels):
 
 
 @njit(cache=True, inline="always")
-def facet_event(d, ex, n_up, j, medium, row, media, weights, u, s3_sign, p_min, scratch, new_d):
+def facet_event(d, ex, n_up, j, medium, row, media, weights, u, s3_sign, p_rule, scratch, new_d):
     """One Fresnel event of a photon on a facet of interface ``j``: the estimator of the module
     docstring, shared by the heightfield tracer (:func:`scatter_events`) and the Smith walk
     (:mod:`simcore.smith`).
@@ -389,8 +394,9 @@ def facet_event(d, ex, n_up, j, medium, row, media, weights, u, s3_sign, p_min, 
     the uniform number of the event choice; ``scratch``: :func:`event_scratch`; ``new_d``: the
     outgoing direction (written).  The side of the hit (``n_up`` against ``d``) decides the two
     media and the relative index ``eta = n2/n1`` per channel; ``p`` = the channel-averaged
-    unpolarised reflectance (clamped to ``[p_min, 1 - p_min]`` unless exactly 0 or 1; 1 under
-    total internal reflection and on opaque interfaces); reflect if ``u < p``; the polarised
+    unpolarised reflectance ``R``, with ``p_rule = (p_min, beta)`` mixed with 1/2 as
+    ``(1 - beta) R + beta / 2`` when ``beta > 0`` and clamped to ``[p_min, 1 - p_min]``, unless
+    ``R`` is exactly 0 or 1; 1 under total internal reflection and on opaque interfaces; reflect if ``u < p``; the polarised
     state is rotated into the facet's s-p frame and multiplied by ``M / p`` or ``M / (1 - p)``,
     the scalar weights by ``R / p`` or ``T / (1 - p)``.  On return ``scratch[1]`` holds the
     normal facing the incident side.
@@ -435,6 +441,9 @@ def facet_event(d, ex, n_up, j, medium, row, media, weights, u, s3_sign, p_min, 
     if (opaque[j] and from_above) or (1.0 - ci * ci) >= eta_real * eta_real:
         p = 1.0  # reflect only: conductor/mirror below, or total internal reflection
     elif 0.0 < p < 1.0:
+        p_min, beta = p_rule
+        if beta > 0.0:
+            p = (1.0 - beta) * p + 0.5 * beta  # defensive mixture: weights <= 1 / (1 - beta)
         p = min(max(p, p_min), 1.0 - p_min)
     reflect_here = u < p
     weight = 1.0 / p if reflect_here else 1.0 / (1.0 - p)
@@ -772,7 +781,7 @@ def _trace_wavefront(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, c
     opaque = setup.opaque
     relative_index = relative_indices(setup.media_index)
     weights = (_NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None)
-    settings = (mueller_module.STOKES_S3_SIGN, P_MIN, eps)
+    settings = (mueller_module.STOKES_S3_SIGN, (P_MIN, float(setup.event_mixture)), eps)
     while len(ph):
         # ---- cast every live photon once (one scene of all interfaces: the first hit is on
         # one of the two interfaces bounding the photon's medium)
@@ -849,7 +858,7 @@ def _trace_compiled(setup, stack, ph, pol, nonpol, rng, eps, dispersive, out, co
     photons = (ph.pos, ph.d, ph.ex, ph.medium, ph.nint, ph.passes, ph.wraps, ph.id)
     media = (relative_indices(setup.media_index), setup.opaque, dispersive)
     weights = (_NO_STATE if pol is None else pol, pol is not None, _NO_WEIGHT if nonpol is None else nonpol, nonpol is not None)
-    settings = (mueller_module.STOKES_S3_SIGN, P_MIN, eps)
+    settings = (mueller_module.STOKES_S3_SIGN, (P_MIN, float(setup.event_mixture)), eps)
     patch = (0.5 * stack.size, stack.periodic, stack.interfaces[0].z_max, stack.interfaces[-1].z_min)
     exits_out = (exit_side, exit_step, exit_d, exit_ex, exit_nint)
     trace_loop(cast, rng, photons, stack.packed_geometry, media, weights, settings, patch,

@@ -18,8 +18,8 @@ def _scene():
     })
 
 
-def _run(tmp_path, name, workers, photons=16 * 512):
-    opts = RunOptions(theta_deg=60.0, photons=photons, seed=5, workers=workers, batch_images=True, chunk_photons=512)
+def _run(tmp_path, name, workers, photons=16 * 512, **kw):
+    opts = RunOptions(theta_deg=60.0, photons=photons, seed=5, workers=workers, batch_images=True, chunk_photons=512, **kw)
     run_scene(_scene(), opts, tmp_path / name)
     with np.load(tmp_path / name / "batches.npz") as b:
         return {k: b[k] for k in b}, read_exr(tmp_path / name / "sensor.exr")
@@ -39,6 +39,29 @@ def test_batches_merge_to_the_run_and_do_not_depend_on_workers(tmp_path):
             np.testing.assert_allclose(merged[..., k], channels[f"{mode}.S0.{tag}"], rtol=2e-6, atol=1e-6)
     # the batches are not copies of one another: each slot drew its own photons
     assert not np.array_equal(one["pol"][0], one["pol"][1])
+
+
+def test_more_batches_split_the_same_photons(tmp_path):
+    """16 batches of one chunk each: the same chunks (streams) as 8 batches of two, regrouped."""
+    eight, channels8 = _run(tmp_path, "b8", 1)
+    sixteen, channels16 = _run(tmp_path, "b16", 2, batches=16)
+    assert sixteen["pol"].shape == (16, 32, 32, 2)
+    assert sixteen["n_hit"].sum() == eight["n_hit"].sum()
+    for name in channels8:  # the run's image is the same photons summed in another order
+        np.testing.assert_allclose(channels16[name], channels8[name], rtol=1e-5, atol=1e-6)
+    # batch b of 8 holds chunks b and b + 8, which are batches b and b + 8 of 16
+    n8, n16 = eight["n_hit"].astype(float), sixteen["n_hit"].astype(float)
+    for b in range(8):
+        pair = (n16[b] * sixteen["pol"][b].astype(float) + n16[b + 8] * sixteen["pol"][b + 8].astype(float)) / n8[b]
+        np.testing.assert_allclose(pair, eight["pol"][b], rtol=1e-5, atol=1e-5)
+
+
+def test_bad_batches_is_one_clear_error():
+    from simcore.errors import InputError
+
+    for bad in (0, 1025, True):
+        with pytest.raises(InputError, match="--batches"):
+            RunOptions(theta_deg=30.0, batches=bad).validate()
 
 
 def test_run_without_batch_images_writes_none(tmp_path):

@@ -400,3 +400,46 @@ def test_very_long_bounce_chains_finish():
     for s in summaries:
         assert s["energy"]["nonpol"]["T_single"][0] == 0.0 and s["energy"]["nonpol"]["T_multi"][0] == 0.0
     check_lossless_closure(summaries)
+
+
+# ------------------------------------------------------------------------ the defensive mixture of the event choice
+
+
+def test_event_mixture_keeps_the_flat_fresnel_reflectance():
+    """beta = 0.5 reflects with (R + 1/2) / 2, weighting by R / p: the expected reflectance stays R."""
+    theta = 60.0
+    scene = make_scene([dielectric(1.5, 0.005)], {"resolution": 128, "size": 2000})
+    summaries = runs(scene, theta, event_mixture=0.5)
+    check_all(summaries)
+    check_lossless_closure(summaries, modes=("nonpol", "pol"))
+    f_s, f_p = fresnel_reflectance(math.cos(math.radians(theta)), 1.5)
+    r = np.array([s["energy"]["nonpol"]["R_single"][0] for s in summaries])
+    m, se = mean_se(r)
+    assert abs(m - 0.5 * (f_s + f_p)) <= 4 * se + 1e-4, (m, 0.5 * (f_s + f_p), se)
+    assert all(s["estimator"]["event_mixture"] == 0.5 for s in summaries)
+
+
+@pytest.mark.parametrize("layers", [
+    [dielectric(1.5, 0.7), dielectric(2.4, 0.1)],  # sim03's rough top over a smooth high index
+    [dielectric(1.5, 0.2), conductor(0.3, metal="gold")],
+], ids=["rough-top-dielectric", "coat-on-gold"])
+def test_event_mixture_is_unbiased_for_stacks(layers):
+    """Energy split with beta = 0.5 against beta = 0: the same expectation (within 4 combined SE)."""
+    scene = make_scene(layers, SMALL, wavelengths=(460, 620))
+    plain = runs(scene, 50.0)
+    mixed = runs(scene, 50.0, event_mixture=0.5)
+    check_all(mixed)
+    for mode in ("pol", "nonpol"):
+        for key in KEYS:
+            a = np.array([s["energy"][mode][key] for s in plain])
+            b = np.array([s["energy"][mode][key] for s in mixed])
+            (ma, sa), (mb, sb) = mean_se(a), mean_se(b)
+            assert np.all(np.abs(ma - mb) <= 4 * np.hypot(sa, sb) + 1e-9), (mode, key, ma, mb, sa, sb)
+
+
+def test_bad_event_mixture_is_one_clear_error():
+    from simcore.errors import InputError
+
+    for bad in (-0.1, 1.0, float("nan"), True):
+        with pytest.raises(InputError, match="--event-mixture"):
+            RunOptions(theta_deg=30.0, event_mixture=bad).validate()

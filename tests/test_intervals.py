@@ -453,6 +453,30 @@ def test_photons_to_answer_scaling(iv, answer):
     assert abs(photons_to_answer(iv, photons, margin=1.2) - 1.2 * n) <= 2
 
 
+@pytest.mark.parametrize("iv, answer", [
+    (_iv(0.05, 0.03, 0.075), "resolved"),
+    (_iv(0.008, 0.001, 0.02), "bounded"),
+])
+def test_photons_to_answer_with_shrinking_quantile(iv, answer):
+    """With dof given, N also buys degrees of freedom: z(N) / z scales the half-widths too."""
+    m, dof, photons = 300, 15, 10**6
+    z = simultaneous_z(m, 0.95, dof)
+    iv = MaxInterval(iv.value, iv.low, iv.high, 0, m, z)
+    fixed = photons_to_answer(iv, photons, margin=1.0)
+    n = photons_to_answer(iv, photons, margin=1.0, dof=dof)
+    assert photons < n < fixed  # more batches: a smaller quantile, fewer photons
+
+    def at(n_photons):
+        z_n = simultaneous_z(m, 0.95, (dof + 1) * n_photons / photons - 1)
+        return classify(_scaled(iv, math.sqrt(photons / n_photons) * z_n / z))
+
+    assert at(n) == answer
+    assert at(0.99 * n) is None  # to the bisection's 0.1 %, 1 % fewer do not answer
+    # many batches already: the quantile barely moves, and the prediction is the fixed-z one
+    iv_many = MaxInterval(iv.value, iv.low, iv.high, 0, m, simultaneous_z(m, 0.95, 10**6))
+    assert photons_to_answer(iv_many, photons, margin=1.0, dof=10**6) == pytest.approx(fixed, rel=0.002)
+
+
 def test_photons_to_answer_special_cases():
     assert photons_to_answer(_iv(0.05, 0.045, 0.055), 1234) == 1234  # answered: the current count
     assert photons_to_answer(_iv(0.0, 0.0, 0.0), 1234) == 1234  # noise-free zero is bounded now

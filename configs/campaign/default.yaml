@@ -1,8 +1,9 @@
 # Preset `default`: the whole campaign and the Heitz comparison in about an hour on 2 cores.
 # Select another with `snakemake --config preset=smoke`; override any value with --config.
 # Budget: sims 1-16 x 4 angles, each entry answered to the targets below in rounds of chunks of
-# 524 288 photons (8 batches each): 2 chunks in round 1, then what its interval needs, up to 16
-# chunks (8.4e6 photons), at most 7e7 photons per adaptive round over all entries, 3 rounds in all;
+# 1 048 576 photons (32 batches each, event choice mixed with 1/2): 1 chunk in round 1, then what
+# its interval needs, up to 12 chunks (1.26e7 photons), at most 7e7 photons per adaptive round over
+# all entries, 3 rounds in all;
 # the scenes' own meshes, 5-degree polar cells (10-degree cells and the 32^2, 64^2 Cartesian grids
 # reported beside). Heitz: 4 chunks x 5e4 = 2e5 photons per entry (binomial SE <= sqrt(0.25/2e5)
 # = 0.0011 < 0.002) at two mesh resolutions.
@@ -10,8 +11,10 @@ preset: default
 description: every entry answered to its accuracy target or its photon cap, Heitz comparison with SE < 0.002 (about 1 h on 2 cores)
 outdir: results
 simulate:
-  photons_per_chunk: 524288   # one simulate job: 8 independent batches of chunk_photons
-  chunk_photons: 65536
+  photons_per_chunk: 1048576   # one simulate job: 32 independent batches of chunk_photons
+  chunk_photons: 32768
+  batches_per_chunk: 32        # more batches, more degrees of freedom: narrower intervals (docs/statistics.md)
+  event_mixture: 0.5           # reflect with (R + 1/2) / 2: the rare branch more often (docs/statistics.md, section 6)
   max_interactions: 256
 mesh:
   resolution: null        # null: each scene's own meshes (resolve every layer's roughness)
@@ -52,8 +55,8 @@ targets:              # what counts as an answer (docs/statistics.md)
   rel_half_width: 0.2     # resolved: the interval lies within +-20 % of the value
   decision_level: 0.01    # bounded: the interval's upper end is below 1 %
   margin: 1.3             # factor on the predicted photons still needed
-  initial_chunks: 2
-  max_chunks: 16
+  initial_chunks: 1
+  max_chunks: 12
   rounds: 3
   round_photons: 70000000      # ~1000 CPU-s at ~70 k photons/s: ~9 min of the 2 cores
 scatmech:             # the SCATMECH comparison (workflow/rules/scatmech.smk)

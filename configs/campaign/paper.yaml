@@ -6,8 +6,10 @@ preset: paper
 description: paper-scale campaign for a SLURM cluster
 outdir: results/paper
 simulate:
-  photons_per_chunk: 4194304   # one simulate job: 8 independent batches of chunk_photons
+  photons_per_chunk: 4194304   # one simulate job: 32 independent batches of 2 sub-chunks of chunk_photons
   chunk_photons: 65536
+  batches_per_chunk: 32
+  event_mixture: 0.5           # reflect with (R + 1/2) / 2: the rare branch more often (docs/statistics.md, section 6)
   max_interactions: 1024
 mesh:
   resolution: null

@@ -6,6 +6,8 @@ outdir: results/smoke
 simulate:
   photons_per_chunk: 16384   # one simulate job: 8 independent batches of chunk_photons
   chunk_photons: 2048
+  batches_per_chunk: 8
+  event_mixture: 0.5           # reflect with (R + 1/2) / 2: the rare branch more often (docs/statistics.md, section 6)
   max_interactions: 256
 mesh:
   resolution: 64

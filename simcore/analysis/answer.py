@@ -6,7 +6,7 @@ the maximum over the lobe cells of ``ADM`` (and, for conductors, ``MDM``), see
 docs/statistics.md:
 
 * the per-cell standard errors come from the independent batches of the entry's chunks
-  (``batches.npz`` of every chunk run: 8 batches a chunk, :func:`simcore.run.write_batches`),
+  (``batches.npz`` of every chunk run: ``simulate.batches_per_chunk`` batches a chunk, :func:`simcore.run.write_batches`),
   by the delete-one jackknife (:func:`simcore.analysis.intervals.dm_estimate`);
 * the interval of the maximum is the simultaneous (Bonferroni, Student-t) one of
   :func:`simcore.analysis.intervals.max_interval`;
@@ -72,8 +72,8 @@ class CellSpec:
 
 
 # ----------------------------------------------------------------------------- batches
-def binned_batches(chunk_dirs, cell_specs):
-    """Every batch of every chunk run, binned to each cell grid.
+def binned_batches(chunk_dirs, cell_specs, first_batches: int | None = None):
+    """Every batch of every chunk run (or the ``first_batches`` of them, in chunk order), binned to each cell grid.
 
     Returns ``(grids, binned, n_hit)``: ``grids[label]`` the :class:`CellGrid`,
     ``binned[label] = (pol (B, C, K), nonpol (B, C, K))``, ``n_hit (B,)``; a chunk's pixels are
@@ -99,8 +99,9 @@ def binned_batches(chunk_dirs, cell_specs):
         hits.append(np.asarray(n_hit, float))
     if not hits:
         raise InputError("chunks", "no chunk runs given", ">= 1")
-    binned = {k: (np.concatenate([p for p, _ in v]), np.concatenate([n for _, n in v])) for k, v in parts.items()}
-    return grids, binned, np.concatenate(hits)
+    cut = slice(None, first_batches)
+    binned = {k: (np.concatenate([p for p, _ in v])[cut], np.concatenate([n for _, n in v])[cut]) for k, v in parts.items()}
+    return grids, binned, np.concatenate(hits)[cut]
 
 
 # ----------------------------------------------------------------------------- one lobe
@@ -133,15 +134,25 @@ def lobe_answer(est, grid: CellGrid, fraction: float, targets: Targets, photons:
         entry = _interval_dict(iv, grid, per_wl, k)
         entry["status"] = classify(iv, targets.rel_half_width, targets.decision_level)
         entry["photons_needed"] = int(photons_to_answer(iv, photons, targets.rel_half_width, targets.decision_level,
-                                                        targets.margin))
+                                                        targets.margin, dof, targets.confidence))
         out[name] = entry
     return out
 
 
-def entry_answer(chunk_dirs, summary_of_first: dict, targets: Targets, fractions, cell_specs, headline: float) -> dict:
-    """Intervals of one entry on every cell grid and lobe fraction; the headline answer on the first grid."""
-    grids, binned, n_hit = binned_batches(chunk_dirs, cell_specs)
+def entry_answer(chunk_dirs, summary_of_first: dict, targets: Targets, fractions, cell_specs, headline: float,
+                 half: bool = False) -> dict:
+    """Intervals of one entry on every cell grid and lobe fraction; the headline answer on the first grid.
+
+    ``half``: from the first half of the batches (in chunk order) only, half the photons (the
+    stability check of doubling the photons; the chunks hold equal batches)."""
+    first = None
+    if half:
+        total = sum(_batch_count(d) for d in chunk_dirs)
+        first = total // 2
+    grids, binned, n_hit = binned_batches(chunk_dirs, cell_specs, first)
     photons = int(summary_of_first["photons"]) * len(chunk_dirs)
+    if half:
+        photons = photons * first // total
     layers = summary_of_first.get("layers", [])
     conductor = any(not str(layer).startswith("dielectric") for layer in layers)
     out = {"scene": summary_of_first.get("scene"), "theta_deg": summary_of_first["theta_deg"], "photons": photons,
@@ -161,6 +172,11 @@ def entry_answer(chunk_dirs, summary_of_first: dict, targets: Targets, fractions
     out["headline"] = {"grid": cell_specs[0].label, "fraction": headline, "answered": all(s is not None for s in statuses),
                        "photons_needed": int(max(needed))}
     return out
+
+
+def _batch_count(chunk_dir) -> int:
+    with np.load(Path(chunk_dir) / "batches.npz") as b:
+        return int(len(b["n_hit"]))
 
 
 def read_json(path) -> dict:

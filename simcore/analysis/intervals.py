@@ -463,7 +463,7 @@ def classify(iv: MaxInterval, rel_half_width: float = 0.2, decision_level: float
 
 
 def photons_to_answer(iv: MaxInterval, photons: int, rel_half_width: float = 0.2, decision_level: float = 0.01,
-                      margin: float = 1.2) -> int:
+                      margin: float = 1.2, dof: float | None = None, confidence: float = 0.95) -> int:
     """Predicted total photons for the cheaper answer, from ``1/sqrt(N)`` scaling of the half-widths.
 
     With ``u = high - value`` and ``l = value - low`` now (at ``photons``) and the value held
@@ -473,6 +473,12 @@ def photons_to_answer(iv: MaxInterval, photons: int, rel_half_width: float = 0.2
       ``N_r = photons (max(u, l) / (rel_half_width value))^2`` (only for ``value > 0``);
     * bounded needs ``value + u s < decision_level``:
       ``N_b = photons (u / (decision_level - value))^2`` (only for ``value < decision_level``).
+
+    When the interval's Student-t degrees of freedom ``dof`` (batches - 1) are given, the
+    batches grow with the photons (``B(N) = (dof + 1) N / photons``), so the quantile shrinks
+    too: ``s = sqrt(photons / N) z(N) / z`` with ``z(N)`` = :func:`simultaneous_z` for
+    ``iv.n_cells`` entries and ``B(N) - 1`` degrees of freedom, ``z = iv.z``.  ``N`` is then the
+    smallest photon count (to 0.1 %, by bisection) that meets the target.
 
     Returns the smallest integer above ``margin min(N_r, N_b)`` (bounded is a strict
     inequality); ``photons`` when :func:`classify` already answers;
@@ -496,8 +502,28 @@ def photons_to_answer(iv: MaxInterval, photons: int, rel_half_width: float = 0.2
         need.append(photons * (u / (decision_level - v)) ** 2)
     if not need:
         return UNREACHABLE_PHOTONS
+    if dof is not None:
+        need = [_with_shrinking_quantile(n, iv, photons, dof, confidence) for n in need]
     n = margin * min(need)
     return int(np.floor(n)) + 1 if n < UNREACHABLE_PHOTONS else UNREACHABLE_PHOTONS
+
+
+def _with_shrinking_quantile(n_fixed_z: float, iv: MaxInterval, photons: int, dof: float, confidence: float) -> float:
+    """The smallest ``N`` in ``[photons, n_fixed_z]`` with ``N >= n_fixed_z (z(N) / z)^2``
+    (:func:`photons_to_answer`); the right side falls as ``N`` grows, so bisection finds it."""
+    if not (np.isfinite(n_fixed_z) and np.isfinite(iv.z) and iv.z > 0) or n_fixed_z <= photons:
+        return n_fixed_z
+    batches_per_photon = (dof + 1) / photons
+
+    def meets(n):
+        z_n = simultaneous_z(iv.n_cells, confidence, max(batches_per_photon * n - 1, dof))
+        return n >= n_fixed_z * (z_n / iv.z) ** 2
+
+    lo, hi = float(photons), float(n_fixed_z)
+    while hi > lo * 1.001:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (lo, mid) if meets(mid) else (mid, hi)
+    return hi
 
 
 def clear_of(iv: MaxInterval, levels) -> bool:

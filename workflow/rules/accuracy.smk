@@ -170,6 +170,8 @@ rule realisation:
         cells=ANALYSIS["cells"],
         headline=ANALYSIS["headline"],
         chunk_photons=SIM["chunk_photons"],
+        batches=BATCHES,
+        event_mixture=SIM["event_mixture"],
         photons_per_chunk=SIM["photons_per_chunk"],
     wildcard_constraints:
         scene="|".join(REALISATION_SIMS) or "none",

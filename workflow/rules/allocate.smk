@@ -15,6 +15,7 @@ rule estimate:
         targets=TARGETS,
         cells=ANALYSIS["cells"],
         headline=ANALYSIS["headline"],
+        half=False,
     threads: 1
     resources:
         mem_mb=2000,
@@ -25,6 +26,18 @@ rule estimate:
         f"{OUT}/logs/estimate/{{scene}}/theta{{theta}}/chunks{{n}}.log",
     script:
         "../scripts/estimate.py"
+
+
+use rule estimate as estimate_half with:
+    output:
+        f"{OUT}/estimates/{{scene}}/theta{{theta}}/chunks{{n}}_half.json",
+    params:
+        targets=TARGETS,
+        cells=ANALYSIS["cells"],
+        headline=ANALYSIS["headline"],
+        half=True,
+    log:
+        f"{OUT}/logs/estimate/{{scene}}/theta{{theta}}/chunks{{n}}_half.log",
 
 
 checkpoint allocate:
@@ -55,11 +68,11 @@ checkpoint allocate:
 
 
 rule stability:
-    """Doubling the photons: each entry's headline interval from half its final chunks beside the final one."""
+    """Doubling the photons: each entry's headline interval from the first half of its final batches beside the final one."""
     localrule: True
     input:
         final=lambda wc: [estimate_path(s, t, final_chunks(s, t)) for s, t in campaign_pairs()],
-        half=lambda wc: [estimate_path(s, t, max(1, final_chunks(s, t) // 2)) for s, t in campaign_pairs()],
+        half=lambda wc: [estimate_path(s, t, final_chunks(s, t), half=True) for s, t in campaign_pairs()],
     output:
         csv=f"{OUT}/summary/stability.csv",
         md=f"{OUT}/summary/stability.md",

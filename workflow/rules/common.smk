@@ -85,10 +85,11 @@ if ANALYSIS["headline"] not in ANALYSIS["thresholds"]:
     _config_error("analysis.headline", f"{ANALYSIS['headline']} is not one of analysis.thresholds {ANALYSIS['thresholds']}")
 if HEITZ["main_mesh_factor"] not in HEITZ["mesh_factors"]:
     _config_error("heitz.main_mesh_factor", f"{HEITZ['main_mesh_factor']} is not one of heitz.mesh_factors {HEITZ['mesh_factors']}")
-if int(SIM["photons_per_chunk"]) % (8 * int(SIM["chunk_photons"])):
+BATCHES = int(SIM["batches_per_chunk"])
+if int(SIM["photons_per_chunk"]) % (BATCHES * int(SIM["chunk_photons"])):
     _config_error("simulate.photons_per_chunk",
-                  f"{SIM['photons_per_chunk']} is not a multiple of 8 x simulate.chunk_photons ({8 * int(SIM['chunk_photons'])}): "
-                  "the 8 batches of a chunk would be unequal")
+                  f"{SIM['photons_per_chunk']} is not a multiple of simulate.batches_per_chunk x simulate.chunk_photons "
+                  f"({BATCHES * int(SIM['chunk_photons'])}): the batches of a chunk would be unequal")
 if TARGETS["max_chunks"] < TARGETS["initial_chunks"]:
     _config_error("targets.max_chunks", f"{TARGETS['max_chunks']} < targets.initial_chunks {TARGETS['initial_chunks']}")
 
@@ -114,6 +115,7 @@ wildcard_constraints:
     scene=r"[A-Za-z0-9_.-]+",
     theta=r"[0-9.]+(rad)?",
     chunk=r"[0-9]+",
+    n=r"[0-9]+",
 
 
 # -------------------------------------------------------------------- paths
@@ -207,8 +209,9 @@ def campaign_chunk_dirs(scene, theta, n):
     return [run_dir("campaign", scene, theta, c) for c in range(int(n))]
 
 
-def estimate_path(scene, theta, n):
-    return f"{OUT}/estimates/{scene}/theta{theta}/chunks{int(n)}.json"
+def estimate_path(scene, theta, n, half=False):
+    """The interval estimate of an entry from its first ``n`` chunks (``half``: from the first half of their batches)."""
+    return f"{OUT}/estimates/{scene}/theta{theta}/chunks{int(n)}{'_half' if half else ''}.json"
 
 
 def round_estimates(round_):

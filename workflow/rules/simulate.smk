@@ -28,7 +28,7 @@ rule scene:
 
 rule simulate_campaign:
     """One campaign chunk: `simcore run` with a seed derived from (scene, theta, chunk) and the
-    images of its 8 independent batches (batches.npz, the input of every interval)."""
+    images of its independent batches (simulate.batches_per_chunk; batches.npz, the input of every interval)."""
     input:
         scene=f"{OUT}/scenes/campaign/{{scene}}.yaml",
     output:
@@ -39,6 +39,8 @@ rule simulate_campaign:
         theta_deg=lambda wc: repr(wfcommon.theta_degrees(wc.theta)),
         photons=SIM["photons_per_chunk"],
         chunk_photons=SIM["chunk_photons"],
+        batches=BATCHES,
+        event_mixture=SIM["event_mixture"],
         seed=lambda wc: wfcommon.chunk_seed(wc.scene, wc.theta, int(wc.chunk)),
         max_interactions=SIM.get("max_interactions", 256),
     threads: 1
@@ -53,7 +55,8 @@ rule simulate_campaign:
         f"{OUT}/benchmarks/simulate/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}.tsv"
     shell:
         "simcore run {input.scene} --theta {params.theta_deg} --photons {params.photons}"
-        " --chunk-photons {params.chunk_photons} --batch-images"
+        " --chunk-photons {params.chunk_photons} --batches {params.batches} --event-mixture {params.event_mixture}"
+        " --batch-images"
         " --seed {params.seed} --max-interactions {params.max_interactions}"
         " --workers 1 --out $(dirname {output.summary}) > {log} 2>&1"
 

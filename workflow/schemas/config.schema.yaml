@@ -19,18 +19,28 @@ properties:
   simulate:
     type: object
     additionalProperties: false
-    required: [photons_per_chunk, chunk_photons]
+    required: [photons_per_chunk, chunk_photons, batches_per_chunk, event_mixture]
     properties:
       photons_per_chunk:
         type: integer
         minimum: 8
         maximum: 10000000000
-        description: photons launched by one campaign simulate job (one chunk); a multiple of 8 x chunk_photons
+        description: photons launched by one campaign simulate job (one chunk); a multiple of batches_per_chunk x chunk_photons
       chunk_photons:
         type: integer
         minimum: 1
         maximum: 10000000000
-        description: photons per seeded sub-chunk of a run; a chunk's 8 batches are its sub-chunks modulo 8
+        description: photons per seeded sub-chunk of a run; a chunk's batches are its sub-chunks modulo batches_per_chunk
+      batches_per_chunk:
+        type: integer
+        minimum: 8
+        maximum: 1024
+        description: independent batches of one chunk (simcore run --batches); an entry of n chunks has n x this batches, and its intervals Student-t quantiles with that many minus 1 degrees of freedom
+      event_mixture:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        description: defensive mixture beta of the campaign's event choice (simcore run --event-mixture), reflect with (1 - beta) R + beta/2; 0 is p = R (docs/statistics.md, section 6)
       max_interactions:
         type: integer
         minimum: 1
@@ -192,7 +202,7 @@ properties:
         type: integer
         minimum: 1
         maximum: 10000
-        description: chunks of every entry in round 1 (8 batches each; >= 2 recommended)
+        description: chunks of every entry in round 1 (simulate.batches_per_chunk batches each; at least 8 batches in all)
       max_chunks:
         type: integer
         minimum: 1
@@ -528,7 +538,7 @@ properties:
         type: integer
         minimum: 1
         maximum: 1000
-        description: chunks of simulate.photons_per_chunk photons per realisation (8 batches each)
+        description: chunks of simulate.photons_per_chunk photons per realisation (simulate.batches_per_chunk batches each)
   heitz:
     type: object
     additionalProperties: false

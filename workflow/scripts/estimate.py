@@ -14,7 +14,8 @@ with open(sm.log[0], "w") as log:
     dirs = [Path(p).parent for p in sm.input.summaries]
     targets, cells = wfcommon.campaign_answer_settings(sm.params.targets, sm.params.cells)
     headline = float(sm.params.headline)
-    answer = entry_answer(dirs, wfcommon.read_json(sm.input.summaries[0]), targets, [headline], [cells], headline)
+    answer = entry_answer(dirs, wfcommon.read_json(sm.input.summaries[0]), targets, [headline], [cells], headline,
+                          half=bool(sm.params.half))
     answer["timing"] = {"cpu_s": sum(float(wfcommon.read_json(p)["timing"]["total_s"] or 0.0) for p in sm.input.summaries)}
     wfcommon.write_text_atomic(sm.output[0], json.dumps(answer, indent=1))
     lobe = answer["grids"]["polar"]["lobes"][f"{headline:g}"]

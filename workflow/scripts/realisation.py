@@ -37,7 +37,8 @@ with open(sm.log[0], "w") as log:
             d = work / f"mesh{mesh_seed}" / f"chunk{c}"
             opts = RunOptions(theta_deg=float(cfg["theta_deg"]), photons=int(sm.params.photons_per_chunk),
                               seed=wfcommon.chunk_seed(scene.name, wfcommon.theta_label(cfg["theta_deg"]), c), workers=1,
-                              batch_images=True, chunk_photons=int(sm.params.chunk_photons))
+                              batch_images=True, chunk_photons=int(sm.params.chunk_photons),
+                              batches=int(sm.params.batches), event_mixture=float(sm.params.event_mixture))
             run_scene(variant, opts, d)
             dirs.append(d)
         answer = entry_answer(dirs, wfcommon.read_json(dirs[0] / "summary.json"), targets, [headline],

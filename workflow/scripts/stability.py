@@ -1,5 +1,5 @@
 """Doubling the photons (rule stability): the headline max ADM of every entry from the first half
-of its chunks and from all of them, and whether the value moved by less than its interval."""
+of its batches and from all of them, and whether the value moved by less than its interval."""
 
 import sys
 from pathlib import Path
@@ -31,7 +31,7 @@ df = pd.DataFrame(rows)
 df.to_csv(sm.output.csv, index=False, float_format="%.6g")
 same = df[df.photons_half < df.photons]
 lines = ["# Doubling the photons", "",
-         f"{len(same)} entries ran more than one chunk; their max ADM from the first half of the chunks lies inside "
+         f"{len(same)} entries: their max ADM from the first half of the batches (half the photons) lies inside "
          f"the final 95 % interval in {int(same.adm_within.sum())} of them "
          f"({int(same[same.adm_status == 'resolved'].adm_within.sum())} of {int((same.adm_status == 'resolved').sum())} resolved).",
          "", "| entry | photons half → all | max ADM half [95 %] | max ADM all [95 %] | status | inside |", "|---|---|---|---|---|---|"]

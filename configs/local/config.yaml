@@ -1,0 +1,11 @@
+# Snakemake profile for runs on one machine (scripts/campaign.sh, .ci/run):
+#
+#   snakemake --profile configs/local --cores 2 [--config preset=smoke]
+#
+# Snakemake's job rate limiter (default 100 jobs per 1 s) re-arms a re-evaluation of every ready
+# job one timespan after each scheduling pass, so a 2-core run with hundreds of waiting jobs runs
+# tens of passes per job: 18 % of the default campaign's CPU went to the scheduler
+# (workflow/README.md, "Measured"). A 10-s window runs far fewer passes; the cost is that
+# Snakemake may wait up to one window before it exits. The cluster profile (configs/slurm) keeps
+# its own submission rate.
+max-jobs-per-timespan: "1000/10s"
