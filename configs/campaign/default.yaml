@@ -14,7 +14,9 @@ simulate:
   photons_per_chunk: 1048576   # one simulate job: 32 independent batches of chunk_photons
   chunk_photons: 32768
   batches_per_chunk: 32        # more batches, more degrees of freedom: narrower intervals (docs/statistics.md)
-  event_mixture: 0.5           # reflect with (R + 1/2) / 2: the rare branch more often (docs/statistics.md, section 6)
+  event_mixture:               # beta: reflect with (1 - beta) R + beta/2 (docs/statistics.md, section 6)
+    transmissive_base: 0.5     # dielectric base: the returning paths need a rare reflection
+    opaque_base: 0.0           # metal base: every photon comes back; mixing only adds variance
   max_interactions: 256
 mesh:
   resolution: null        # null: each scene's own meshes (resolve every layer's roughness)

@@ -9,7 +9,9 @@ simulate:
   photons_per_chunk: 4194304   # one simulate job: 32 independent batches of 2 sub-chunks of chunk_photons
   chunk_photons: 65536
   batches_per_chunk: 32
-  event_mixture: 0.5           # reflect with (R + 1/2) / 2: the rare branch more often (docs/statistics.md, section 6)
+  event_mixture:               # beta: reflect with (1 - beta) R + beta/2 (docs/statistics.md, section 6)
+    transmissive_base: 0.5     # dielectric base: the returning paths need a rare reflection
+    opaque_base: 0.0           # metal base: every photon comes back; mixing only adds variance
   max_interactions: 1024
 mesh:
   resolution: null

@@ -7,7 +7,9 @@ simulate:
   photons_per_chunk: 16384   # one simulate job: 8 independent batches of chunk_photons
   chunk_photons: 2048
   batches_per_chunk: 8
-  event_mixture: 0.5           # reflect with (R + 1/2) / 2: the rare branch more often (docs/statistics.md, section 6)
+  event_mixture:               # beta: reflect with (1 - beta) R + beta/2 (docs/statistics.md, section 6)
+    transmissive_base: 0.5     # dielectric base: the returning paths need a rare reflection
+    opaque_base: 0.0           # metal base: every photon comes back; mixing only adds variance
   max_interactions: 256
 mesh:
   resolution: 64

@@ -171,7 +171,7 @@ rule realisation:
         headline=ANALYSIS["headline"],
         chunk_photons=SIM["chunk_photons"],
         batches=BATCHES,
-        event_mixture=SIM["event_mixture"],
+        event_mixture=lambda wc: event_mixture(wc.scene),
         photons_per_chunk=SIM["photons_per_chunk"],
     wildcard_constraints:
         scene="|".join(REALISATION_SIMS) or "none",

@@ -118,6 +118,12 @@ wildcard_constraints:
     n=r"[0-9]+",
 
 
+def event_mixture(scene):
+    """simulate.event_mixture's beta for a campaign scene, by its base layer (docs/statistics.md, section 6)."""
+    key = "transmissive_base" if wfcommon.base_transmits(_SCENES[scene]) else "opaque_base"
+    return float(SIM["event_mixture"][key])
+
+
 # -------------------------------------------------------------------- paths
 def run_dir(mesh, scene, theta, chunk):
     return f"{OUT}/runs/{mesh}/{scene}/theta{theta}/chunk{chunk}"

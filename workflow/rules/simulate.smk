@@ -40,7 +40,7 @@ rule simulate_campaign:
         photons=SIM["photons_per_chunk"],
         chunk_photons=SIM["chunk_photons"],
         batches=BATCHES,
-        event_mixture=SIM["event_mixture"],
+        event_mixture=lambda wc: event_mixture(wc.scene),
         seed=lambda wc: wfcommon.chunk_seed(wc.scene, wc.theta, int(wc.chunk)),
         max_interactions=SIM.get("max_interactions", 256),
     threads: 1

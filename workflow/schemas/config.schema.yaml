@@ -37,10 +37,21 @@ properties:
         maximum: 1024
         description: independent batches of one chunk (simcore run --batches); an entry of n chunks has n x this batches, and its intervals Student-t quantiles with that many minus 1 degrees of freedom
       event_mixture:
-        type: number
-        minimum: 0
-        exclusiveMaximum: 1
-        description: defensive mixture beta of the campaign's event choice (simcore run --event-mixture), reflect with (1 - beta) R + beta/2; 0 is p = R (docs/statistics.md, section 6)
+        type: object
+        additionalProperties: false
+        required: [transmissive_base, opaque_base]
+        description: defensive mixture beta of the campaign's event choice (simcore run --event-mixture), reflect with (1 - beta) R + beta/2, 0 is p = R; by the scene's bottom layer (docs/statistics.md, section 6)
+        properties:
+          transmissive_base:
+            type: number
+            minimum: 0
+            exclusiveMaximum: 1
+            description: beta for stacks on a dielectric base (light comes back only after a rare reflection inside the stack)
+          opaque_base:
+            type: number
+            minimum: 0
+            exclusiveMaximum: 1
+            description: beta for stacks on a conductor or mirror (every photon that reaches the base comes back)
       max_interactions:
         type: integer
         minimum: 1

@@ -69,6 +69,14 @@ def read_scene_yaml(path) -> dict:
     return raw
 
 
+def base_transmits(raw: dict) -> bool:
+    """Whether the bottom layer of a parsed scene mapping lets light through (a dielectric), as
+    :attr:`simcore.materials.Material.transmissive` says."""
+    from simcore.scene import scene_from_dict
+
+    return bool(scene_from_dict(raw).layers[-1].material.transmissive)
+
+
 def mesh_variant_settings(variant: str, mesh_cfg: dict) -> dict:
     """``campaign`` -> the preset's mesh section; ``f0.5`` -> factor 0.5 of the scene default."""
     if variant == "campaign":
