@@ -29,6 +29,7 @@ rule estimate:
 
 
 use rule estimate as estimate_half with:
+    localrule: True
     output:
         f"{OUT}/estimates/{{scene}}/theta{{theta}}/chunks{{n}}_half.json",
     params:
