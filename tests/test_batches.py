@@ -74,3 +74,19 @@ def test_bad_chunk_photons_is_one_clear_error():
 
     with pytest.raises(InputError, match="--chunk-photons"):
         RunOptions(theta_deg=30.0, chunk_photons=0).validate()
+
+
+def test_one_chunk_merges_with_halves_from_its_batches(tmp_path):
+    """A campaign entry of one chunk: merge_runs halves it by its batches (even -> A, odd -> B)."""
+    from simcore.analysis.merge import merge_runs
+
+    batches, channels = _run(tmp_path, "one", 1)
+    merge_runs([tmp_path / "one"], tmp_path / "merged")
+    with np.load(tmp_path / "merged" / "halves.npz") as h:
+        assert h["n_hit"].tolist() == [batches["n_hit"][0::2].sum(), batches["n_hit"][1::2].sum()]
+        w = h["n_hit"] / h["n_hit"].sum()
+        for mode in ("pol", "nonpol"):
+            assert h[mode].shape == (2, 32, 32, 2)
+            assert not np.array_equal(h[mode][0], h[mode][1])
+            both = np.tensordot(w, h[mode].astype(float), axes=1)
+            np.testing.assert_allclose(both[..., 0], channels[f"{mode}.S0.460nm"], rtol=2e-5, atol=1e-5)

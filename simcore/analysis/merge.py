@@ -12,7 +12,8 @@ The merged directory has the layout of a run (so ``simcore table`` works on it) 
 * ``summary.json`` -> ``chunks``: per chunk ``{dir, seed, photons, hit, energy}`` (the
   per-chunk energy split, for chunk-to-chunk standard errors), ``seeds``;
 * ``halves.npz``: the S0 images (all orders) of two independent halves of the chunks
-  (even-numbered chunks -> half A, odd -> half B), each half N_hit-weighted, as arrays
+  (even-numbered chunks -> half A, odd -> half B; a single chunk is halved by its batches of
+  ``batches.npz``, even batches -> A, odd -> B), each half N_hit-weighted, as arrays
   ``pol`` / ``nonpol`` of shape ``(2, R, R, K)`` plus ``n_hit`` ``(2,)`` -- the input of the
   noise floor in :mod:`simcore.analysis.difference`.  The chunk directories themselves are
   left in place, so per-chunk images stay available.
@@ -133,6 +134,24 @@ def half_images(channel_sets, n_hit, wavelengths_nm):
     return out
 
 
+def batch_halves(batches_path) -> dict:
+    """The halves of one chunk from its batches (``batches.npz``: even batches -> A, odd -> B),
+    in the layout of :func:`half_images`."""
+    with np.load(batches_path) as b:
+        n_hit = b["n_hit"].astype(float)
+        if len(n_hit) < 2:
+            raise InputError("chunks", f"{batches_path} holds {len(n_hit)} batch; the noise floor needs 2 chunks or 2 batches",
+                             ">= 2")
+        out = {"n_hit": np.array([n_hit[0::2].sum(), n_hit[1::2].sum()])}
+        for mode in ("pol", "nonpol"):
+            if mode not in b:
+                out[mode] = None
+                continue
+            imgs = b[mode].astype(np.float64)
+            out[mode] = np.stack([np.tensordot(merge_weights(n_hit[h::2]), imgs[h::2], axes=1) for h in (0, 1)]).astype(np.float32)
+    return out
+
+
 def merge_runs(chunk_dirs, out_dir) -> dict:
     """Merge finished chunk runs into ``out_dir``; return the merged summary."""
     chunk_dirs = [Path(d) for d in chunk_dirs]
@@ -149,6 +168,11 @@ def merge_runs(chunk_dirs, out_dir) -> dict:
     write_exr(out / "sensor.exr", {k: v.astype(np.float32) for k, v in images.items()})
     if len(chunk_dirs) >= 2:
         halves = half_images(channels, n_hit, summaries[0]["wavelengths_nm"])
+    elif (chunk_dirs[0] / "batches.npz").exists():
+        halves = batch_halves(chunk_dirs[0] / "batches.npz")
+    else:
+        halves = None
+    if halves is not None:
         io.write_npz(out / "halves.npz", **{k: v for k, v in halves.items() if v is not None})
     io.write_json(out / "summary.json", merged)
     return merged
