@@ -72,8 +72,8 @@ class CellSpec:
 
 
 # ----------------------------------------------------------------------------- batches
-def binned_batches(chunk_dirs, cell_specs, first_batches: int | None = None):
-    """Every batch of every chunk run (or the ``first_batches`` of them, in chunk order), binned to each cell grid.
+def binned_batches(chunk_dirs, cell_specs):
+    """Every batch of every chunk run, binned to each cell grid.
 
     Returns ``(grids, binned, n_hit)``: ``grids[label]`` the :class:`CellGrid`,
     ``binned[label] = (pol (B, C, K), nonpol (B, C, K))``, ``n_hit (B,)``; a chunk's pixels are
@@ -99,9 +99,8 @@ def binned_batches(chunk_dirs, cell_specs, first_batches: int | None = None):
         hits.append(np.asarray(n_hit, float))
     if not hits:
         raise InputError("chunks", "no chunk runs given", ">= 1")
-    cut = slice(None, first_batches)
-    binned = {k: (np.concatenate([p for p, _ in v])[cut], np.concatenate([n for _, n in v])[cut]) for k, v in parts.items()}
-    return grids, binned, np.concatenate(hits)[cut]
+    binned = {k: (np.concatenate([p for p, _ in v]), np.concatenate([n for _, n in v])) for k, v in parts.items()}
+    return grids, binned, np.concatenate(hits)
 
 
 # ----------------------------------------------------------------------------- one lobe
@@ -145,14 +144,12 @@ def entry_answer(chunk_dirs, summary_of_first: dict, targets: Targets, fractions
 
     ``half``: from the first half of the batches (in chunk order) only, half the photons (the
     stability check of doubling the photons; the chunks hold equal batches)."""
-    first = None
-    if half:
-        total = sum(_batch_count(d) for d in chunk_dirs)
-        first = total // 2
-    grids, binned, n_hit = binned_batches(chunk_dirs, cell_specs, first)
+    grids, binned, n_hit = binned_batches(chunk_dirs, cell_specs)
     photons = int(summary_of_first["photons"]) * len(chunk_dirs)
-    if half:
-        photons = photons * first // total
+    if half:  # the first half of the batches, read once with the rest
+        first = len(n_hit) // 2
+        binned = {k: (pol[:first], nonpol[:first]) for k, (pol, nonpol) in binned.items()}
+        photons, n_hit = photons * first // len(n_hit), n_hit[:first]
     layers = summary_of_first.get("layers", [])
     conductor = any(not str(layer).startswith("dielectric") for layer in layers)
     out = {"scene": summary_of_first.get("scene"), "theta_deg": summary_of_first["theta_deg"], "photons": photons,
@@ -172,11 +169,6 @@ def entry_answer(chunk_dirs, summary_of_first: dict, targets: Targets, fractions
     out["headline"] = {"grid": cell_specs[0].label, "fraction": headline, "answered": all(s is not None for s in statuses),
                        "photons_needed": int(max(needed))}
     return out
-
-
-def _batch_count(chunk_dir) -> int:
-    with np.load(Path(chunk_dir) / "batches.npz") as b:
-        return int(len(b["n_hit"]))
 
 
 def read_json(path) -> dict:
