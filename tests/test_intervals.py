@@ -124,6 +124,17 @@ def test_bin_is_the_mean_over_each_cells_pixels():
         g.bin(np.zeros((16, 16, 4)))
 
 
+def test_bin_sums_float32_images_in_float64():
+    """Batch images are float32 on disk; their cell means are accumulated in float64."""
+    rng = np.random.default_rng(4)
+    g = polar_cells(32, dtheta_deg=10.0, min_pixels=6)
+    images = (rng.random((3, 32, 32, 2)) * 1e3).astype(np.float32)
+    out = g.bin(images)
+    assert out.dtype == np.float64
+    np.testing.assert_allclose(out, g.bin(images.astype(np.float64)), rtol=1e-14, equal_nan=True)
+    np.testing.assert_array_equal(g.bin(images.astype(np.int64)), g.bin(images.astype(np.int64).astype(float)))
+
+
 def test_bin_is_fast_for_a_batch_stack():
     g = polar_cells(256)
     images = np.random.default_rng(0).random((16, 256, 256, 9))

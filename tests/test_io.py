@@ -19,11 +19,13 @@ def test_temporary_name_is_hidden_beside_the_file_and_keeps_the_suffix(tmp_path)
 def test_writers_round_trip_and_leave_no_temporary(tmp_path):
     io.write_text(tmp_path / "a.txt", "hello\n")
     io.write_json(tmp_path / "b.json", {"x": np.float32(0.5), "v": np.arange(3), "z": 1 + 2j})
-    io.write_npz(tmp_path / "c.npz", image=np.eye(2))
+    io.write_npz(tmp_path / "c.npz", image=np.eye(2), n_hit=np.arange(3), images=np.ones((2, 4, 4, 3), np.float32))
     assert (tmp_path / "a.txt").read_text() == "hello\n"
     assert json.loads((tmp_path / "b.json").read_text()) == {"x": 0.5, "v": [0, 1, 2], "z": [1.0, 2.0]}
     with np.load(tmp_path / "c.npz") as z:
         np.testing.assert_array_equal(z["image"], np.eye(2))
+        np.testing.assert_array_equal(z["n_hit"], np.arange(3))
+        assert z["images"].dtype == np.float32 and z["images"].shape == (2, 4, 4, 3)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.json", "c.npz"]
 
 

@@ -2,7 +2,7 @@
 # Select another with `snakemake --config preset=smoke`; override any value with --config.
 # Budget: sims 1-16 x 4 angles, each entry answered to the targets below in rounds of chunks of
 # 1 048 576 photons (32 batches each, event choice mixed with 1/2): 1 chunk in round 1, then what
-# its interval needs, up to 12 chunks (1.26e7 photons), at most 7e7 photons per adaptive round over
+# its interval needs, up to 24 chunks (2.5e7 photons), at most 1.2e8 photons per adaptive round over
 # all entries, 3 rounds in all;
 # the scenes' own meshes, 5-degree polar cells (10-degree cells and the 32^2, 64^2 Cartesian grids
 # reported beside). Heitz: 4 chunks x 5e4 = 2e5 photons per entry (binomial SE <= sqrt(0.25/2e5)
@@ -58,9 +58,9 @@ targets:              # what counts as an answer (docs/statistics.md)
   decision_level: 0.01    # bounded: the interval's upper end is below 1 %
   margin: 1.3             # factor on the predicted photons still needed
   initial_chunks: 1
-  max_chunks: 12
+  max_chunks: 24
   rounds: 3
-  round_photons: 70000000      # ~1000 CPU-s at ~70 k photons/s: ~9 min of the 2 cores
+  round_photons: 120000000     # 114 chunks, ~2300 CPU-s at ~20 CPU-s a chunk: ~19 min of the 2 cores
 scatmech:             # the SCATMECH comparison (workflow/rules/scatmech.smk)
   cases:              # case -> [scene file configs/scenes/<scene>.yaml, incidence angle in degrees]
     silver400_t40: [scatmech_silver400, 40.0]           # the paper's Fig. 4 case

@@ -139,12 +139,14 @@ def lobe_answer(est, grid: CellGrid, fraction: float, targets: Targets, photons:
 
 
 def entry_answer(chunk_dirs, summary_of_first: dict, targets: Targets, fractions, cell_specs, headline: float,
-                 half: bool = False) -> dict:
+                 half: bool = False, batches=None) -> dict:
     """Intervals of one entry on every cell grid and lobe fraction; the headline answer on the first grid.
 
     ``half``: from the first half of the batches (in chunk order) only, half the photons (the
-    stability check of doubling the photons; the chunks hold equal batches)."""
-    grids, binned, n_hit = binned_batches(chunk_dirs, cell_specs)
+    stability check of doubling the photons; the chunks hold equal batches).
+    ``batches``: the chunks' batches already binned to (at least) these cell grids, as returned by
+    :func:`binned_batches`, so that several answers from the same chunks read them once."""
+    grids, binned, n_hit = batches if batches is not None else binned_batches(chunk_dirs, cell_specs)
     photons = int(summary_of_first["photons"]) * len(chunk_dirs)
     if half:  # the first half of the batches, read once with the rest
         first = len(n_hit) // 2

@@ -106,15 +106,17 @@ class CellGrid:
         average of the BRDF over the cell (the sensor's pixels have equal projected solid
         angle).  Invalid cells hold NaN.
         """
-        images = np.asarray(images, float)
+        images = np.asarray(images)
+        if images.dtype not in (np.float32, np.float64):
+            images = images.astype(float)
         r = self.resolution
         if images.ndim < 3 or images.shape[-3:-1] != (r, r):
             raise ValueError(f"images of shape {images.shape} are not (..., {r}, {r}, K) for this {r}x{r} grid")
         lead, k = images.shape[:-3], images.shape[-1]
-        x = images.reshape((-1, r * r, k))[:, self._order, :]
+        x = images.reshape((-1, r * r, k))[:, self._order, :]  # gathered in the images' own precision
         out = np.full((x.shape[0], self.n_cells, k), np.nan)
         if self._starts.size:
-            sums = np.add.reduceat(x, self._starts, axis=1)
+            sums = np.add.reduceat(x, self._starts, axis=1, dtype=np.float64)  # summed in float64
             out[:, self._filled] = sums / self.n_pixels[self._filled][None, :, None]
         out[:, ~self.valid] = np.nan
         return out.reshape(lead + (self.n_cells, k))

@@ -4,18 +4,19 @@
 
 
 rule estimate:
-    """The headline interval of one entry from its first {n} chunks (simcore/analysis/answer.py)."""
+    """The headline interval of one entry from its first {n} chunks (simcore/analysis/answer.py), and
+    the same from the first half of their batches (`_half`, the stability check of doubling the photons)."""
     localrule: True
     input:
         batches=lambda wc: [f"{d}/batches.npz" for d in campaign_chunk_dirs(wc.scene, wc.theta, wc.n)],
         summaries=lambda wc: [f"{d}/summary.json" for d in campaign_chunk_dirs(wc.scene, wc.theta, wc.n)],
     output:
-        f"{OUT}/estimates/{{scene}}/theta{{theta}}/chunks{{n}}.json",
+        full=f"{OUT}/estimates/{{scene}}/theta{{theta}}/chunks{{n}}.json",
+        half=f"{OUT}/estimates/{{scene}}/theta{{theta}}/chunks{{n}}_half.json",
     params:
         targets=TARGETS,
         cells=ANALYSIS["cells"],
         headline=ANALYSIS["headline"],
-        half=False,
     threads: 1
     resources:
         mem_mb=2000,
@@ -26,19 +27,6 @@ rule estimate:
         f"{OUT}/logs/estimate/{{scene}}/theta{{theta}}/chunks{{n}}.log",
     script:
         "../scripts/estimate.py"
-
-
-use rule estimate as estimate_half with:
-    localrule: True
-    output:
-        f"{OUT}/estimates/{{scene}}/theta{{theta}}/chunks{{n}}_half.json",
-    params:
-        targets=TARGETS,
-        cells=ANALYSIS["cells"],
-        headline=ANALYSIS["headline"],
-        half=True,
-    log:
-        f"{OUT}/logs/estimate/{{scene}}/theta{{theta}}/chunks{{n}}_half.log",
 
 
 checkpoint allocate:

@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
-from simcore.analysis.answer import CellSpec, Targets, entry_answer  # noqa: E402
+from simcore.analysis.answer import CellSpec, Targets, binned_batches, entry_answer  # noqa: E402
 from simcore.analysis.difference import analyse_run  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
@@ -38,11 +38,13 @@ with open(sm.log[0], "w") as log:
     specs = [CellSpec(kind="polar", **cells)]
     specs += [CellSpec(kind="polar", **{**cells, "dtheta_deg": float(d)}, grid=int(d)) for d in sm.params.extra_dtheta_deg]
     specs += [CellSpec(kind="cartesian", grid=int(g)) for g in sm.params.extra_grids]
-    stats["answer"] = entry_answer(chunk_dirs, first, targets, fractions, specs, headline)
+    batches = binned_batches(chunk_dirs, specs)  # read once, for both answers below
+    stats["answer"] = entry_answer(chunk_dirs, first, targets, fractions, specs, headline, batches=batches)
     a = int(sm.params.n_angles)
     sim_targets = Targets(confidence=1.0 - (1.0 - targets.confidence) / a, rel_half_width=targets.rel_half_width,
                           decision_level=targets.decision_level, margin=targets.margin)
-    stats["answer_sim_level"] = entry_answer(chunk_dirs, first, sim_targets, fractions, specs[:1], headline)
+    stats["answer_sim_level"] = entry_answer(chunk_dirs, first, sim_targets, fractions, specs[:1], headline,
+                                           batches=batches)
     stats["answer"]["timing"] = {"cpu_s": sum(float(wfcommon.read_json(d / "summary.json")["timing"]["total_s"] or 0.0)
                                               for d in chunk_dirs)}
     with wfcommon.atomic_output(sm.output.maps) as tmp:
