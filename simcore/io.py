@@ -68,8 +68,8 @@ def write_npz(path, **arrays) -> None:
     """Write a compressed ``.npz`` archive atomically, at zlib level 1.
 
     The archive is what ``np.savez_compressed`` writes (``np.load`` reads it), deflated at level 1
-    instead of 6: on the sparse float32 batch images of a chunk run it is 3 % larger and 30 %
-    faster to write, and as fast to read."""
+    instead of 6: on the float32 batch images of a campaign chunk it is 3 % larger and a quarter
+    faster to write, and as fast to read (``benchmarks/analysis_io.py --chunk``)."""
     with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
         for name, array in arrays.items():
             with archive.open(f"{name}.npy", "w", force_zip64=True) as member:

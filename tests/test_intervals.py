@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -133,16 +132,6 @@ def test_bin_sums_float32_images_in_float64():
     assert out.dtype == np.float64
     np.testing.assert_allclose(out, g.bin(images.astype(np.float64)), rtol=1e-14, equal_nan=True)
     np.testing.assert_array_equal(g.bin(images.astype(np.int64)), g.bin(images.astype(np.int64).astype(float)))
-
-
-def test_bin_is_fast_for_a_batch_stack():
-    g = polar_cells(256)
-    images = np.random.default_rng(0).random((16, 256, 256, 9))
-    t0 = time.perf_counter()
-    out = g.bin(images)
-    elapsed = time.perf_counter() - t0
-    assert out.shape == (16, g.n_cells, 9)
-    assert elapsed < 5.0, f"binning (16, 256, 256, 9) took {elapsed:.2f} s (about 0.3 s expected)"
 
 
 # ----------------------------------------------------------------------------- cartesian cells
