@@ -14,8 +14,8 @@ runs of:
   baseline of casting the images to float64 first.
 
 Usage: ``python benchmarks/analysis_io.py [--repeats 5] [--chunk RUN/batches.npz]``; ``--chunk``
-times a campaign chunk's own archive instead of the synthetic one (which is sparser).  It prints one line per step with the
-baseline beside and their ratio.
+times a campaign chunk's own archive instead of the synthetic one (which is sparser).  It prints
+one line per step with the baseline beside and their ratio.
 """
 
 from __future__ import annotations

@@ -90,10 +90,12 @@ if int(SIM["photons_per_chunk"]) % (BATCHES * int(SIM["chunk_photons"])):
     _config_error("simulate.photons_per_chunk",
                   f"{SIM['photons_per_chunk']} is not a multiple of simulate.batches_per_chunk x simulate.chunk_photons "
                   f"({BATCHES * int(SIM['chunk_photons'])}): the batches of a chunk would be unequal")
-if BATCHES * int(TARGETS["initial_chunks"]) < 16:
+from simcore.analysis.intervals import MIN_BATCHES  # noqa: E402  (the jackknife's minimum)
+
+if BATCHES * int(TARGETS["initial_chunks"]) < 2 * MIN_BATCHES:
     _config_error("simulate.batches_per_chunk",
-                  f"{BATCHES} batches x targets.initial_chunks {TARGETS['initial_chunks']} < 16: the half-batch estimate "
-                  "of round 1 (the stability check) needs at least 8 batches")
+                  f"{BATCHES} batches x targets.initial_chunks {TARGETS['initial_chunks']} < {2 * MIN_BATCHES}: the half-batch "
+                  f"estimate of round 1 (the stability check) needs at least {MIN_BATCHES} batches")
 if TARGETS["max_chunks"] < TARGETS["initial_chunks"]:
     _config_error("targets.max_chunks", f"{TARGETS['max_chunks']} < targets.initial_chunks {TARGETS['initial_chunks']}")
 
