@@ -25,29 +25,18 @@ default-resources:
   mem_mb: 2000
   runtime: 30
   cpus_per_task: 1
-# Many short jobs cost more in queueing than in work: the small fixed-size simulations (Heitz,
-# SCATMECH, ellipsometry and skip-cost chunks) are grouped, N independent jobs of a kind to one
-# SLURM job run one after the other on one core (the group's runtime request is the sum of its
-# members'), and so are the SCATMECH comparisons. The campaign's chunks (simulate_campaign) and the
-# fast model's entries (smith_entry) are submitted one SLURM job each: grouped, Snakemake 9.27 put
-# 26 of the smoke preset's chunks and 16 of its fast-model entries into two group jobs each, so
-# they ran twice and rewrote outputs that the interval estimates had already read (a dry run
-# afterwards wanted to redo the estimates, allocation and merges); groups also grew past
-# group-components at DAG updates (64 members with 8). The rules that read the checkpoint's
-# allocation (merge, difference, and after them the tables and figures) run on the submitting node
-# (`localrule: True` in the rule files): grouped, a group formed before the checkpoint update kept
-# a stale copy of such a job (input "<TBD>") and the run recorded a wrong input set for it. They
-# take seconds each. So do the interval estimates between allocation rounds (they feed `allocate`,
-# which also runs there).
-groups:
-  - simulate=sim
-  - scatmech_simulate=sim
-  - ellipsometry_simulate=sim
-  - skip_cost=sim
-  - scatmech_compare=analysis
-group-components:
-  - sim=8
-  - analysis=8
+# No job groups. Every job is its own SLURM job. Grouping (`groups:`, `group-components:`) is
+# unsafe in a workflow with a checkpoint on Snakemake 9.27 with this plugin: at each DAG update
+# after a checkpoint, groups are formed again, also for jobs unrelated to the checkpoint, and a
+# member can be submitted a second time in a new group (snakemake/snakemake#1628,
+# snakemake/snakemake-executor-plugin-slurm#253). Seen here: grouped campaign chunks and fast-model
+# entries ran twice and rewrote files that the interval estimates had already read; groups grew past
+# group-components (64 members with 8); a group formed before the checkpoint update kept a stale
+# copy of a job (input "<TBD>"); and in CI a grouped ellipsometry_simulate rewrote its summary.json
+# after the figure had read it, so a dry run afterwards wanted to redo the figure. The rules that
+# read the checkpoint's allocation (merge, difference, and after them the tables and figures), the
+# interval estimates between allocation rounds and `allocate` itself run on the submitting node
+# (`localrule: True` in the rule files); they take seconds each.
 set-resources:
   heitz_table:
     mem_mb: 4000
