@@ -1,21 +1,23 @@
-"""What reading one chunk's batches costs the analysis jobs (rules estimate and difference).
+"""What a chunk's batches cost the campaign: the chunk job that keeps them, and the interval jobs
+(rules estimate and difference) that read them.
 
-Every estimate and every difference job reads the ``batches.npz`` of an entry's chunks and bins
-each batch image into the analysis cells (:meth:`simcore.analysis.intervals.CellGrid.bin`).  This
-script times, on a synthetic chunk of the default preset's shape (32 batches of 256 x 256 pixels
-x 9 wavelengths, float32, the inside of the disk filled like a lobe), the median of ``--repeats``
-runs of:
+Every interval of the campaign comes from the per-batch images of an entry's chunks, binned to the
+analysis cells (:meth:`simcore.analysis.intervals.CellGrid.bin`).  On a synthetic chunk of the
+default preset's shape (32 batches of 256 x 256 pixels x 9 wavelengths, float32, the inside of
+the disk filled like a lobe), this script times the median of ``--repeats`` runs of:
 
-* writing the archive (:func:`simcore.io.write_npz`, zlib level 1) against ``np.savez_compressed``
-  (level 6), the baseline;
-* reading it back with ``np.load``;
-* binning both images to the four default cell geometries (5- and 10-degree polar cells, the
-  32^2 and 64^2 Cartesian grids) in the images' own precision, summed in float64, against the
-  baseline of casting the images to float64 first.
+* **chunk side**: binning the batches to the four default cell geometries (5- and 10-degree polar
+  cells, the 32^2 and 64^2 Cartesian grids) in memory and writing ``cells.npz`` and ``halves.npz``
+  (what a campaign chunk does, :func:`simcore.analysis.answer.write_batch_cells`), against the
+  baseline of writing the pixels as ``batches.npz`` (:func:`simcore.io.write_npz`, zlib level 1);
+* **analysis side, per chunk read**: reading ``cells.npz``, against the baseline of reading
+  ``batches.npz`` and binning it (every estimate and difference job did so for every chunk);
+* the ``batches.npz`` of ``simcore run --batch-images`` written at zlib level 1 against
+  ``np.savez_compressed`` (level 6).
 
 Usage: ``python benchmarks/analysis_io.py [--repeats 5] [--chunk RUN/batches.npz]``; ``--chunk``
-times a campaign chunk's own archive instead of the synthetic one (which is sparser).  It prints
-one line per step with the baseline beside and their ratio.
+times the batches of a run made with ``--batch-images`` instead of the synthetic ones (which are
+sparser).  It prints one line per step with the baseline beside and their ratio.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from simcore import io
-from simcore.analysis.intervals import cartesian_cells, polar_cells
+from simcore.analysis.answer import CellSpec, bin_batches, write_batch_cells
+from simcore.analysis.merge import batch_halves, write_halves
 from simcore.sensor import pixel_directions
 
 
@@ -64,21 +67,39 @@ def main(argv=None) -> None:
             chunk = {k: archive[k] for k in ("n_hit", "pol", "nonpol")}
     else:
         chunk = synthetic_chunk()
-    grids = [polar_cells(256, 5.0), polar_cells(256, 10.0), cartesian_cells(256, 32), cartesian_cells(256, 64)]
+    specs = [CellSpec(), CellSpec(dtheta_deg=10.0, grid=10), CellSpec(kind="cartesian", grid=32),
+             CellSpec(kind="cartesian", grid=64)]
     with tempfile.TemporaryDirectory() as tmp:
-        ours, base = Path(tmp) / "level1.npz", Path(tmp) / "level6.npz"
-        w1 = _median_s(lambda: io.write_npz(ours, **chunk), args.repeats)
-        w6 = _median_s(lambda: np.savez_compressed(base, **chunk), args.repeats)
-        r1 = _median_s(lambda: dict(np.load(ours)), args.repeats)
-        r6 = _median_s(lambda: dict(np.load(base)), args.repeats)
-        size1, size6 = ours.stat().st_size / 1e6, base.stat().st_size / 1e6
-    images = (chunk["pol"], chunk["nonpol"])
-    b32 = _median_s(lambda: [g.bin(im) for g in grids for im in images], args.repeats)
-    b64 = _median_s(lambda: [g.bin(im.astype(np.float64)) for g in grids for im in images], args.repeats)
+        d = Path(tmp)
+        pixels, cells, halves, level6 = d / "batches.npz", d / "cells.npz", d / "halves.npz", d / "level6.npz"
+
+        def keep_cells():
+            write_batch_cells(cells, chunk, specs)
+            write_halves(halves, batch_halves(chunk))
+
+        grids = {}  # an interval job builds its grids once for all the chunks it reads
+
+        def read_and_bin():
+            with np.load(pixels) as b:
+                bin_batches({k: b[k] for k in b}, specs, grids)
+
+        def read_cells():
+            with np.load(cells) as b:
+                {k: b[k] for k in b}
+
+        w_pix = _median_s(lambda: io.write_npz(pixels, **chunk), args.repeats)
+        w_cells = _median_s(keep_cells, args.repeats)
+        r_pix = _median_s(read_and_bin, args.repeats)
+        r_cells = _median_s(read_cells, args.repeats)
+        w6 = _median_s(lambda: np.savez_compressed(level6, **chunk), args.repeats)
+        mb = {p.name: p.stat().st_size / 1e6 for p in (pixels, cells, halves, level6)}
     print(f"one chunk: {chunk['pol'].shape} float32 x 2 images; median of {args.repeats} runs")
-    print(f"write   {w1:6.2f} s ({size1:.1f} MB, zlib 1)   baseline {w6:6.2f} s ({size6:.1f} MB, zlib 6)   ratio {w6 / w1:.2f}")
-    print(f"read    {r1:6.2f} s                   baseline {r6:6.2f} s                   ratio {r6 / r1:.2f}")
-    print(f"bin x8  {b32:6.2f} s (float32 gather)  baseline {b64:6.2f} s (float64 copy)   ratio {b64 / b32:.2f}")
+    print(f"chunk job: bin + write cells.npz ({mb['cells.npz']:.1f} MB) and halves.npz ({mb['halves.npz']:.1f} MB) "
+          f"{w_cells:6.2f} s   baseline write batches.npz ({mb['batches.npz']:.1f} MB) {w_pix:6.2f} s   ratio {w_pix / w_cells:.2f}")
+    print(f"per chunk read: cells.npz {r_cells:6.2f} s   baseline read + bin batches.npz {r_pix:6.2f} s   "
+          f"ratio {r_pix / r_cells:.1f}")
+    print(f"batches.npz write: zlib 1 {w_pix:6.2f} s ({mb['batches.npz']:.1f} MB)   baseline zlib 6 {w6:6.2f} s "
+          f"({mb['level6.npz']:.1f} MB)   ratio {w6 / w_pix:.2f}")
 
 
 if __name__ == "__main__":

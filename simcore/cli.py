@@ -11,7 +11,6 @@ import re
 import sys
 from pathlib import Path
 
-from .analysis.table import sensor_table
 from .engine import RunOptions
 from .errors import InputError
 from .io import atomic_path
@@ -126,6 +125,8 @@ def _dispatch(args) -> int:
               f"{tm['trace_s']:.2f} s tracing -> {args.out}")
         return 0
     if args.command == "table":
+        from .analysis.table import sensor_table  # pandas: imported only for this command
+
         out = Path(args.out)
         if out.parent and not out.parent.exists():
             raise InputError("--out", f"folder {out.parent} does not exist")

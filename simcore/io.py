@@ -64,13 +64,15 @@ def write_json(path, data) -> None:
     write_text(path, json.dumps(data, indent=1, default=json_default))
 
 
-def write_npz(path, **arrays) -> None:
-    """Write a compressed ``.npz`` archive atomically, at zlib level 1.
+def write_npz(path, compress: bool = True, **arrays) -> None:
+    """Write an ``.npz`` archive atomically, deflated at zlib level 1 (``compress=False``: stored).
 
-    The archive is what ``np.savez_compressed`` writes (``np.load`` reads it), deflated at level 1
-    instead of 6: on the float32 batch images of a campaign chunk it is 3 % larger and a quarter
-    faster to write, and as fast to read (``benchmarks/analysis_io.py --chunk``)."""
-    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
+    The archive is what ``np.savez_compressed`` (``np.savez``) writes, and ``np.load`` reads it.
+    Level 1 instead of 6: on the float32 batch images of a campaign chunk it is 3 % larger and a
+    quarter faster to write, and as fast to read (``benchmarks/analysis_io.py --chunk``).  The
+    float64 cell sums of ``cells.npz`` hardly compress, so they are stored."""
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", method, compresslevel=1 if compress else None) as archive:
         for name, array in arrays.items():
             with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
                 np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)

@@ -12,12 +12,17 @@ Indices use the convention ``n + i k`` with ``k >= 0`` (absorbing), matching
 
 from __future__ import annotations
 
+import importlib.metadata
+import json
+import os
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
 from .errors import InputError
+from .io import atomic_path
 
 #: Named metals -> (shelf, book, page) of the refractiveindex.info database.
 METALS = {
@@ -62,10 +67,14 @@ class Material:
         """Provenance of tabulated optical constants, for output files."""
         if self.metal is None:
             return None
-        import refractiveindex
+        known = _lookups(self.metal)
+        if "database" not in known:
+            import refractiveindex
 
+            known["database"] = str(refractiveindex.DATABASE_VERSION)
+            _remember(self.metal)
         shelf, book, page = METALS[self.metal]
-        return f"refractiveindex.info {shelf}/{book}/{page} (database {refractiveindex.DATABASE_VERSION})"
+        return f"refractiveindex.info {shelf}/{book}/{page} (database {known['database']})"
 
     def index(self, wavelengths_nm) -> np.ndarray:
         """Complex refractive index at each wavelength (nm), shape ``(K,)``."""
@@ -87,15 +96,61 @@ def _metal_table(metal: str):
     return RefractiveIndexMaterial(shelf=shelf, book=book, page=page)
 
 
+# ----------------------------------------------------------------------------- lookup cache
+# Importing refractiveindex and parsing its catalog take about a second, in every process that
+# asks for a metal (every campaign chunk).  The values a process looked up are kept in
+# ``$SIMCORE_CACHE/metals/<metal>-refractiveindex-<version>.json`` (the package's version pins the
+# database it ships) and read back from there: the same floats, exactly (JSON keeps a float's repr).
+def _lookup_cache_path(metal: str) -> Path:
+    try:
+        version = importlib.metadata.version("refractiveindex")
+    except importlib.metadata.PackageNotFoundError:
+        version = "unknown"
+    root = Path(os.environ.get("SIMCORE_CACHE", Path.home() / ".cache" / "simcore"))
+    return root / "metals" / f"{metal}-refractiveindex-{version}.json"
+
+
+@lru_cache(maxsize=None)
+def _lookups(metal: str) -> dict:
+    """The cached lookups of ``metal`` (``{"range_nm": [lo, hi], "index": {repr(wl): [n, k]}}``), kept
+    in memory and written back by :func:`_remember`."""
+    try:
+        data = json.loads(_lookup_cache_path(metal).read_text())
+    except (OSError, ValueError):
+        data = {}
+    data.setdefault("index", {})
+    return data
+
+
+def _remember(metal: str) -> None:
+    path = _lookup_cache_path(metal)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp:
+            tmp.write_text(json.dumps(_lookups(metal), sort_keys=True))
+    except OSError:
+        pass  # a read-only cache is not an error: the values are still returned
+
+
 def metal_wavelength_range_nm(metal: str) -> tuple[float, float]:
-    lo, hi = _metal_table(metal).get_wl_range()
+    known = _lookups(metal)
+    if "range_nm" not in known:
+        lo, hi = _metal_table(metal).get_wl_range()
+        known["range_nm"] = [float(lo), float(hi)]
+        _remember(metal)
+    lo, hi = known["range_nm"]
     return float(lo), float(hi)
 
 
 @lru_cache(maxsize=None)
 def metal_index(metal: str, wavelength_nm: float) -> complex:
-    table = _metal_table(metal)
-    return complex(table.get_refractive_index(wavelength_nm), table.get_extinction_coefficient(wavelength_nm))
+    known, key = _lookups(metal)["index"], repr(float(wavelength_nm))
+    if key not in known:
+        table = _metal_table(metal)
+        known[key] = [float(table.get_refractive_index(wavelength_nm)), float(table.get_extinction_coefficient(wavelength_nm))]
+        _remember(metal)
+    n, k = known[key]
+    return complex(n, k)
 
 
 def canonical_metal(name: str, field: str) -> str:

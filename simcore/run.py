@@ -15,7 +15,6 @@ from pathlib import Path
 from . import io
 from .engine import RunOptions, package_versions, simulate
 from .errors import InputError
-from .pilot import apply_pilot
 from .plan import Plan, make_plan
 from .scene import Scene
 from .sensor import batch_images, exr_channels, write_exr
@@ -35,16 +34,23 @@ def prepare_output_dir(out_dir) -> Path:
     return out
 
 
-def run_scene(scene: Scene, opts: RunOptions, out_dir=None, plan: Plan | None = None) -> dict:
+def run_scene(scene: Scene, opts: RunOptions, out_dir=None, plan: Plan | None = None, batch_sink=None) -> dict:
     """Run one simulation (the pilot when ``opts.tolerance`` is set, then :func:`~simcore.engine.simulate`);
     write ``sensor.exr``, ``summary.json`` and, with ``opts.batch_images``, ``batches.npz`` to
     ``out_dir`` (if given); return the summary, with the images of :class:`~simcore.engine.RunResult`
-    under ``"_images"`` (not written to ``summary.json``)."""
+    under ``"_images"`` (not written to ``summary.json``).
+
+    ``batch_sink``: called as ``batch_sink(arrays)`` with the arrays of
+    :func:`~simcore.sensor.batch_images` instead of writing them as ``batches.npz`` (the campaign's
+    chunks keep only their cell sums, :func:`simcore.analysis.answer.write_batch_cells`); before
+    ``summary.json``, which marks a finished run."""
     opts.validate()
     t_total = time.perf_counter()
     out = prepare_output_dir(out_dir) if out_dir is not None else None
     plan = plan or make_plan(scene, opts.polarisation, opts.mueller, opts.lower_sensor)
     if opts.tolerance is not None:
+        from .pilot import apply_pilot  # the fast model and the pilot: only when asked for
+
         plan = apply_pilot(scene, plan, opts)
     result = simulate(scene, plan, opts)
     summary = result.summary
@@ -52,7 +58,9 @@ def run_scene(scene: Scene, opts: RunOptions, out_dir=None, plan: Plan | None = 
         # summary.json marks a finished run: remove an older one first, write it last
         (out / "summary.json").unlink(missing_ok=True)
         write_exr(out / "sensor.exr", exr_channels(result.images, plan.wavelengths_nm))
-        if opts.batch_images:
+        if opts.batch_images and batch_sink is not None:
+            batch_sink(batch_images(result.sums.batches, scene.sensor.resolution, len(plan.wavelengths_nm)))
+        elif opts.batch_images:
             write_batches(out / "batches.npz", result.sums.batches, scene.sensor.resolution, len(plan.wavelengths_nm))
     summary["timing"]["total_s"] = time.perf_counter() - t_total
     if out is not None:

@@ -62,7 +62,8 @@ def batch_images(batches, resolution: int, n_wavelengths: int) -> dict:
 
     ``pol``, ``nonpol``: ``(B, R, R, K)`` float32, each batch normalised like ``sensor.exr``
     (weight sum / (N_hit,b * pixel area)), a collapsed traced channel broadcast to the K
-    wavelengths (absent when the run did not carry that mode); ``n_hit``: ``(B,)``.  The
+    wavelengths (a read-only view, stride 0 along K, materialised only when written; absent when
+    the run did not carry that mode); ``n_hit``: ``(B,)``.  The
     N_hit-weighted mean of the batches is the run's own image (to float32 rounding).
     """
     n_hit = np.array([b[0] for b in batches], np.int64)
@@ -71,7 +72,7 @@ def batch_images(batches, resolution: int, n_wavelengths: int) -> dict:
     for i, mode in ((1, "pol"), (2, "nonpol")):
         if batches and batches[0][i] is not None:
             imgs = np.stack([b[i] / (max(n, 1) * area) for n, b in zip(n_hit, batches)])
-            arrays[mode] = np.broadcast_to(imgs, imgs.shape[:3] + (n_wavelengths,)).astype(np.float32)
+            arrays[mode] = np.broadcast_to(imgs.astype(np.float32), imgs.shape[:3] + (n_wavelengths,))
     return arrays
 
 

@@ -11,15 +11,22 @@ import allocate  # noqa: E402
 from simcore.analysis import difference as dif  # noqa: E402
 
 
-def estimate(chunks, answered, needed, value=0.05):
+#: one CPU-second a chunk whatever its features: the round budget counts chunks
+PER_CHUNK = {"per_chunk_s": 1.0, "per_mtriangle_s": 0.0, "per_mcast_s": 0.0, "per_mcast_channel_s": 0.0}
+#: what the casts of a chunk cost
+PER_CAST = {"per_chunk_s": 0.0, "per_mtriangle_s": 0.0, "per_mcast_s": 1.0, "per_mcast_channel_s": 0.0}
+
+
+def estimate(chunks, answered, needed, value=0.05, casts=1e6, triangles=0, channels=1):
     lobe = {"adm": {"status": "resolved" if answered else None, "value": value, "low": value * 0.9, "high": value * 1.1}}
     return {"chunks": chunks, "headline": {"grid": "polar", "fraction": 0.05, "answered": answered, "photons_needed": needed},
-            "grids": {"polar": {"lobes": {"0.05": lobe}}}}
+            "grids": {"polar": {"lobes": {"0.05": lobe}}},
+            "chunk_features": {"casts": casts, "triangles": triangles, "traced_channels": channels}}
 
 
 def test_answered_entries_get_nothing_open_ones_what_they_need_up_to_the_cap():
     ests = {"a": estimate(2, True, 100), "b": estimate(2, False, 5 * 1000), "c": estimate(2, False, 10**9)}
-    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_photons=10**9)
+    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_cpu_s=1e9, cost_model=PER_CHUNK)
     assert out["a"]["next_chunks"] == 2
     assert out["b"]["next_chunks"] == 5
     assert out["c"]["next_chunks"] == 8 and not out["c"]["reachable_within_cap"]
@@ -27,7 +34,7 @@ def test_answered_entries_get_nothing_open_ones_what_they_need_up_to_the_cap():
 
 def test_round_budget_goes_to_the_cheapest_reachable_answers_first():
     ests = {"cheap": estimate(2, False, 3000), "dear": estimate(2, False, 7000), "hopeless": estimate(2, False, 10**9)}
-    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_photons=4000)  # 4 chunks this round
+    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_cpu_s=4, cost_model=PER_CHUNK)  # 4 chunks this round
     assert out["cheap"]["next_chunks"] == 3  # +1 (asked 3 in all)
     assert out["dear"]["next_chunks"] == 5  # +3 of the 5 it asked for: what was left
     assert out["hopeless"]["next_chunks"] == 2  # predicted beyond its cap: served last, nothing left
@@ -35,15 +42,39 @@ def test_round_budget_goes_to_the_cheapest_reachable_answers_first():
 
 def test_entries_beyond_their_cap_are_served_cheapest_need_first():
     ests = {"a_far": estimate(2, False, 10**9), "b_near": estimate(2, False, 9000), "c_cheap": estimate(2, False, 4000)}
-    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_photons=9000)  # 9 chunks this round
+    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_cpu_s=9, cost_model=PER_CHUNK)  # 9 chunks this round
     assert out["c_cheap"]["next_chunks"] == 4  # reachable: +2
     assert out["b_near"]["next_chunks"] == 8  # beyond the cap (needs 9), but the nearest: +6 to the cap
     assert out["a_far"]["next_chunks"] == 3  # what is left: +1, whatever its name sorts like
 
 
 def test_an_open_entry_always_asks_for_at_least_one_more_chunk():
-    out = allocate.allocate({"x": estimate(3, False, 10)}, photons_per_chunk=1000, max_chunks=8, round_photons=10**6)
+    out = allocate.allocate({"x": estimate(3, False, 10)}, photons_per_chunk=1000, max_chunks=8, round_cpu_s=1e6, cost_model=PER_CHUNK)
     assert out["x"]["next_chunks"] == 4
+
+
+def test_the_round_budget_is_in_cpu_seconds_cheapest_answer_first():
+    """Seven cheap chunks (1e6 casts each) come before two dear ones (5e6 casts each): 7 CPU-s against 10."""
+    ests = {"a_dear": estimate(1, False, 3000, casts=5e6), "b_cheap": estimate(1, False, 8000, casts=1e6)}
+    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_cpu_s=12, cost_model=PER_CAST)
+    assert out["b_cheap"]["cpu_s_needed_model"] == 7.0 and out["a_dear"]["cpu_s_needed_model"] == 10.0
+    assert out["b_cheap"]["next_chunks"] == 8  # +7 chunks, 7 CPU-s
+    assert out["a_dear"]["next_chunks"] == 2  # 5 CPU-s were left: one of the two 5-s chunks it asked for
+
+
+def test_the_cost_model_adds_its_terms():
+    model = {"per_chunk_s": 2.0, "per_mtriangle_s": 0.5, "per_mcast_s": 1.0, "per_mcast_channel_s": 0.25}
+    cpu = allocate.chunk_cpu_s({"casts": 4e6, "triangles": 2e6, "traced_channels": 9}, model)
+    assert cpu == 2.0 + 0.5 * 2 + 4 * (1.0 + 0.25 * 9)
+
+
+def test_chunk_features_are_read_from_the_chunks_summaries():
+    import wfcommon
+
+    s = {"timing": {"casts": 3e6, "total_s": 99.0}, "plan": {"traced_channels": 9}, "mesh": {"resolutions": [3, 5]}}
+    t = {**s, "timing": {"casts": 5e6, "total_s": 1.0}}
+    assert wfcommon.chunk_features([s, t]) == {"casts": 4e6, "triangles": 2 * 2**2 + 2 * 4**2, "traced_channels": 9}
+    assert wfcommon.chunk_features([{**s, "mesh": None}])["triangles"] == 0  # the Smith walk has no mesh
 
 
 def test_a_zero_noise_floor_is_not_significance():

@@ -1,5 +1,7 @@
 """The independent batches of a run (``simcore run --batch-images``, simcore/run.py)."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -90,3 +92,69 @@ def test_one_chunk_merges_with_halves_from_its_batches(tmp_path):
             assert not np.array_equal(h[mode][0], h[mode][1])
             both = np.tensordot(w, h[mode].astype(float), axes=1)
             np.testing.assert_allclose(both[..., 0], channels[f"{mode}.S0.460nm"], rtol=2e-5, atol=1e-5)
+
+
+def _sink_run(tmp_path, name):
+    """The run of :func:`_run` with a batch sink: the campaign chunk's cells.npz and halves.npz."""
+    from simcore.analysis.answer import CellSpec, write_batch_cells
+    from simcore.analysis.merge import batch_halves, write_halves
+
+    specs = [CellSpec(), CellSpec(dtheta_deg=10.0, grid=10), CellSpec(kind="cartesian", grid=8)]
+    out, seen = tmp_path / name, []
+
+    def keep(arrays):
+        seen.append(arrays)
+        write_batch_cells(out / "cells.npz", arrays, specs)
+        write_halves(out / "halves.npz", batch_halves(arrays))
+
+    opts = RunOptions(theta_deg=60.0, photons=16 * 512, seed=5, workers=1, batch_images=True, chunk_photons=512)
+    run_scene(_scene(), opts, out, batch_sink=keep)
+    return specs, seen
+
+
+def test_a_chunks_cells_give_the_numbers_of_its_batch_images(tmp_path):
+    """cells.npz (binned as the chunk runs) and batches.npz (binned when read) answer identically."""
+    from simcore.analysis.answer import Targets, binned_batches, entry_answer
+
+    batches, _ = _run(tmp_path, "pixels", 1)
+    specs, seen = _sink_run(tmp_path, "cells")
+    assert not (tmp_path / "cells" / "batches.npz").exists() and len(seen) == 1
+    for key in ("pol", "nonpol", "n_hit"):  # the sink saw the arrays batches.npz would have held
+        np.testing.assert_array_equal(seen[0][key], batches[key])
+    g_pix, b_pix, n_pix = binned_batches([tmp_path / "pixels"], specs)
+    g_cell, b_cell, n_cell = binned_batches([tmp_path / "cells"], specs)
+    np.testing.assert_array_equal(n_pix, n_cell)
+    assert set(b_pix) == set(b_cell) == {"polar", "polar10", "g8"}
+    for label in b_pix:
+        assert g_pix[label].n_cells == g_cell[label].n_cells
+        for a, b in zip(b_pix[label], b_cell[label]):
+            np.testing.assert_array_equal(a, b)  # bit for bit, NaN in the same invalid cells
+    first = json.loads((tmp_path / "pixels" / "summary.json").read_text())
+    a = entry_answer([tmp_path / "pixels"], first, Targets(), [0.05], specs, 0.05)
+    b = entry_answer([tmp_path / "cells"], first, Targets(), [0.05], specs, 0.05)
+    assert a["grids"] == b["grids"]
+
+
+def test_cells_of_other_analysis_cells_are_one_clear_error(tmp_path):
+    from simcore.analysis.answer import CellSpec, binned_batches
+    from simcore.errors import InputError
+
+    _sink_run(tmp_path, "cells")
+    with pytest.raises(InputError, match="other polar cells"):
+        binned_batches([tmp_path / "cells"], [CellSpec(dtheta_deg=7.5)])
+    with pytest.raises(InputError, match="no g16 cells"):
+        binned_batches([tmp_path / "cells"], [CellSpec(kind="cartesian", grid=16)])
+
+
+def test_one_chunk_merges_with_the_halves_it_wrote(tmp_path):
+    """An entry of one campaign chunk: the merge takes the chunk's halves.npz, the halves of batches.npz."""
+    from simcore.analysis.merge import merge_runs
+
+    _run(tmp_path, "pixels", 1)
+    _sink_run(tmp_path, "cells")
+    merge_runs([tmp_path / "pixels"], tmp_path / "m_pixels")
+    merge_runs([tmp_path / "cells"], tmp_path / "m_cells")
+    with np.load(tmp_path / "m_pixels" / "halves.npz") as a, np.load(tmp_path / "m_cells" / "halves.npz") as b:
+        assert set(a) == set(b) == {"pol", "nonpol", "n_hit"}
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])

@@ -134,6 +134,23 @@ def test_bin_sums_float32_images_in_float64():
     np.testing.assert_array_equal(g.bin(images.astype(np.int64)), g.bin(images.astype(np.int64).astype(float)))
 
 
+def test_bin_of_one_channel_broadcast_to_k_wavelengths_is_the_bin_of_its_copy():
+    """A run that traces one channel for K wavelengths hands over a stride-0 view along K; it is
+    binned once and broadcast, with the numbers of binning the materialised images."""
+    from simcore.analysis.merge import batch_halves
+
+    rng = np.random.default_rng(5)
+    g = polar_cells(32, dtheta_deg=10.0, min_pixels=6)
+    one = (rng.random((4, 32, 32, 1)) * 1e3).astype(np.float32)
+    view = np.broadcast_to(one, (4, 32, 32, 3))
+    assert view.strides[-1] == 0
+    np.testing.assert_array_equal(g.bin(view), g.bin(view.copy()))
+    n_hit = np.array([10, 12, 11, 9])
+    fast, full = batch_halves({"pol": view, "n_hit": n_hit}), batch_halves({"pol": view.copy(), "n_hit": n_hit})
+    assert fast["pol"].shape == full["pol"].shape == (2, 32, 32, 3)
+    np.testing.assert_array_equal(fast["pol"], full["pol"])
+
+
 # ----------------------------------------------------------------------------- cartesian cells
 def test_cartesian_cells_reproduce_rebin():
     rng = np.random.default_rng(4)

@@ -16,8 +16,8 @@ _SPEC.loader.exec_module(sc)
 
 def test_script_rules_of_this_workflow():
     rules = sc.script_rules(str(REPO))
-    assert {"merge", "difference", "summary"} <= rules
-    assert "simulate_campaign" not in rules  # a shell: rule (simcore run)
+    assert {"merge", "difference", "summary", "simulate_campaign"} <= rules
+    assert "simulate" not in rules  # a shell: rule (simcore run)
 
 
 def test_finished_jobs_counts_only_logs_of_this_run(tmp_path):

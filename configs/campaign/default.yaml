@@ -3,8 +3,8 @@
 # Select another with `snakemake --config preset=smoke`; override any value with --config.
 # Budget: sims 1-16 x 4 angles, each entry answered to the targets below in rounds of chunks of
 # 1 048 576 photons (32 batches each, event choice mixed with 1/2): 1 chunk in round 1, then what
-# its interval needs, up to 24 chunks (2.5e7 photons), at most 1.2e8 photons per adaptive round over
-# all entries, 3 rounds in all;
+# its interval needs, up to 40 chunks (4.2e7 photons), at most 2500 modelled CPU-s per adaptive round
+# over all entries (cheapest answer in CPU-s first), 3 rounds in all;
 # the scenes' own meshes, 5-degree polar cells (10-degree cells and the 32^2, 64^2 Cartesian grids
 # reported beside). Heitz: 4 chunks x 5e4 = 2e5 photons per entry (binomial SE <= sqrt(0.25/2e5)
 # = 0.0011 < 0.002) at two mesh resolutions.
@@ -43,6 +43,7 @@ campaign:
     sim15: [10, 40, 60, 80]
     sim16: [10, 40, 60, 80]
 analysis:
+  # cells, extra_dtheta_deg and extra_grids are binned by the chunk jobs (cells.npz): changing them reruns the chunks
   cells:              # the headline analysis cells: theta_o bands x phi_o sectors of comparable solid angle
     dtheta_deg: 5.0
     min_band_width_px: 2.0
@@ -59,9 +60,14 @@ targets:              # what counts as an answer (docs/statistics.md)
   decision_level: 0.01    # bounded: the interval's upper end is below 1 %
   margin: 1.3             # factor on the predicted photons still needed
   initial_chunks: 1
-  max_chunks: 24
+  max_chunks: 40           # 4.2e7 photons
   rounds: 3
-  round_photons: 120000000     # 114 chunks, ~2300 CPU-s at ~20 CPU-s a chunk: ~19 min of the 2 cores
+  round_cpu_s: 2500        # modelled CPU-s an adaptive round adds: ~21 min of the 2 cores
+  cost_model:             # modelled CPU-s of a chunk (workflow/scripts/allocate.py); fitted to the 292 chunks of the
+    per_chunk_s: 5.251      # default campaign on 47596f2 by scripts/chunk_cost_model.py (median error 12 %)
+    per_mtriangle_s: 0.9304
+    per_mcast_s: 0.8403
+    per_mcast_channel_s: 0.2055
 scatmech:             # the SCATMECH comparison (workflow/rules/scatmech.smk)
   cases:              # case -> [scene file configs/scenes/<scene>.yaml, incidence angle in degrees]
     silver400_t40: [scatmech_silver400, 40.0]           # the paper's Fig. 4 case

@@ -55,7 +55,12 @@ targets:              # what counts as an answer (docs/statistics.md)
   initial_chunks: 4
   max_chunks: 64
   rounds: 4
-  round_photons: 20000000000
+  round_cpu_s: 300000     # about 80 CPU-hours a round
+  cost_model:             # modelled CPU-s of a chunk (workflow/scripts/allocate.py); fitted to the 292 chunks of the
+    per_chunk_s: 5.251      # default campaign on 47596f2 by scripts/chunk_cost_model.py (median error 12 %)
+    per_mtriangle_s: 0.9304
+    per_mcast_s: 0.8403
+    per_mcast_channel_s: 0.2055
 scatmech:             # the SCATMECH comparison (workflow/rules/scatmech.smk)
   cases:              # case -> [scene file configs/scenes/<scene>.yaml, incidence angle in degrees]
     silver400_t40: [scatmech_silver400, 40.0]           # the paper's Fig. 4 case

@@ -6,7 +6,9 @@ the maximum over the lobe cells of ``ADM`` (and, for conductors, ``MDM``), see
 docs/statistics.md:
 
 * the per-cell standard errors come from the independent batches of the entry's chunks
-  (``batches.npz`` of every chunk run: ``simulate.batches_per_chunk`` batches a chunk, :func:`simcore.run.write_batches`),
+  (``simulate.batches_per_chunk`` batches a chunk: the campaign's chunk jobs bin them to the
+  analysis cells as they finish, ``cells.npz`` of :func:`write_batch_cells`; other runs keep
+  their pixels, ``batches.npz`` of :func:`simcore.run.write_batches`),
   by the delete-one jackknife (:func:`simcore.analysis.intervals.dm_estimate`);
 * the interval of the maximum is the simultaneous (Bonferroni, Student-t) one of
   :func:`simcore.analysis.intervals.max_interval`;
@@ -24,11 +26,12 @@ image, on analysis cells of comparable solid angle up to the horizon
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .. import io
 from ..errors import InputError
 from .difference import significant_mask
 from .intervals import CellGrid, cartesian_cells, classify, dm_estimate, max_interval, photons_to_answer, polar_cells
@@ -72,30 +75,87 @@ class CellSpec:
 
 
 # ----------------------------------------------------------------------------- batches
+#: A chunk run's batches binned to the campaign's analysis cells (written by the chunk job,
+#: :func:`write_batch_cells`); :func:`binned_batches` reads it instead of ``batches.npz``.
+CELLS_FILE = "cells.npz"
+
+
+def bin_batches(arrays, cell_specs, grids=None, source: str = "the batches") -> dict:
+    """The batch images of one run (the arrays of :func:`simcore.sensor.batch_images`:
+    ``pol``, ``nonpol`` ``(B, R, R, K)``, ``n_hit`` ``(B,)``) binned to each cell grid:
+    ``{label: (pol (B, C, K), nonpol (B, C, K))}`` (cell means, float64, NaN in invalid cells).
+    ``grids``: a dict of :class:`CellGrid` by label, filled with the grids it builds; ``source``
+    names the batches in errors."""
+    if "pol" not in arrays or "nonpol" not in arrays:
+        raise InputError("chunk", f"{source} lack the polarised or the non-polarised images (needs polarisation: both)")
+    pol, nonpol = arrays["pol"], arrays["nonpol"]
+    res = pol.shape[1]
+    grids = {} if grids is None else grids
+    out = {}
+    for spec in cell_specs:
+        if spec.label not in grids:
+            grids[spec.label] = spec.build(res)
+        g = grids[spec.label]
+        if g.resolution != res:
+            raise InputError("chunk", f"{source} have sensor resolution {res}, not {g.resolution}")
+        out[spec.label] = (g.bin(pol), g.bin(nonpol))
+    return out
+
+
+def write_batch_cells(path, arrays, cell_specs) -> None:
+    """``cells.npz`` of a chunk run: ``n_hit (B,)``, the sensor ``resolution`` and, per cell grid
+    ``label``, ``{label}.pol`` and ``{label}.nonpol`` ``(B, C, K)`` from :func:`bin_batches`, with
+    ``{label}.spec`` (the :class:`CellSpec` as JSON, checked on reading).  A few MB, against tens of MB of pixels: the
+    interval jobs read these instead of re-binning every chunk's batch images."""
+    out = {"n_hit": np.asarray(arrays["n_hit"]), "resolution": np.int64(arrays["pol"].shape[1])}
+    specs = {spec.label: spec for spec in cell_specs}
+    for label, (pol, nonpol) in bin_batches(arrays, specs.values()).items():
+        out[f"{label}.pol"], out[f"{label}.nonpol"] = pol, nonpol
+        out[f"{label}.spec"] = np.array(json.dumps(asdict(specs[label]), sort_keys=True))
+    io.write_npz(path, compress=False, **out)
+
+
+def _read_batch_cells(path: Path, cell_specs, grids: dict):
+    with np.load(path) as b:
+        res, out = int(b["resolution"]), {}
+        for spec in cell_specs:
+            key = f"{spec.label}.spec"
+            if key not in b:
+                raise InputError("chunk", f"{path} has no {spec.label} cells (rerun the chunk: the analysis cells changed)")
+            if json.loads(str(b[key])) != asdict(spec):
+                raise InputError("chunk", f"{path} holds other {spec.label} cells than asked for (rerun the chunk)")
+            out[spec.label] = (b[f"{spec.label}.pol"], b[f"{spec.label}.nonpol"])
+            if spec.label not in grids:
+                grids[spec.label] = spec.build(res)
+            if grids[spec.label].resolution != res:
+                raise InputError("chunk", f"{path} has sensor resolution {res}, not {grids[spec.label].resolution}")
+        return out, b["n_hit"]
+
+
 def binned_batches(chunk_dirs, cell_specs):
     """Every batch of every chunk run, binned to each cell grid.
 
     Returns ``(grids, binned, n_hit)``: ``grids[label]`` the :class:`CellGrid`,
-    ``binned[label] = (pol (B, C, K), nonpol (B, C, K))``, ``n_hit (B,)``; a chunk's pixels are
-    binned as soon as it is read, so memory stays at one chunk's images.
+    ``binned[label] = (pol (B, C, K), nonpol (B, C, K))``, ``n_hit (B,)``.  A chunk's
+    ``cells.npz`` (:func:`write_batch_cells`, the campaign's chunks) is read as it is; otherwise
+    its ``batches.npz`` is binned as soon as it is read, so memory stays at one chunk's images.
+    Both give the same numbers.
     """
     grids, parts, hits = {}, {}, []
     for d in chunk_dirs:
-        path = Path(d) / "batches.npz"
-        if not path.exists():
-            raise InputError("chunk", f"{d} has no batches.npz (run with --batch-images)")
-        with np.load(path) as b:
-            if "pol" not in b or "nonpol" not in b:
-                raise InputError("chunk", f"{path} lacks the polarised or the non-polarised images (needs polarisation: both)")
-            pol, nonpol, n_hit = b["pol"], b["nonpol"], b["n_hit"]
-        res = pol.shape[1]
-        for spec in cell_specs:
-            if spec.label not in grids:
-                grids[spec.label] = spec.build(res)
-            g = grids[spec.label]
-            if g.resolution != res:
-                raise InputError("chunk", f"{d} has sensor resolution {res}, not {g.resolution}")
-            parts.setdefault(spec.label, []).append((g.bin(pol), g.bin(nonpol)))
+        d = Path(d)
+        if (d / CELLS_FILE).exists():
+            binned, n_hit = _read_batch_cells(d / CELLS_FILE, cell_specs, grids)
+        else:
+            path = d / "batches.npz"
+            if not path.exists():
+                raise InputError("chunk", f"{d} has no {CELLS_FILE} or batches.npz (run with --batch-images)")
+            with np.load(path) as b:
+                arrays = {k: b[k] for k in ("pol", "nonpol", "n_hit") if k in b}
+            binned = bin_batches(arrays, cell_specs, grids, source=str(path))
+            n_hit = arrays["n_hit"]
+        for label, pair in binned.items():
+            parts.setdefault(label, []).append(pair)
         hits.append(np.asarray(n_hit, float))
     if not hits:
         raise InputError("chunks", "no chunk runs given", ">= 1")

@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import ndtri, stdtrit
 
 from ..sensor import pixel_directions
 from .difference import cell_angles, dm_maps, masked_max
@@ -113,6 +112,8 @@ class CellGrid:
         if images.ndim < 3 or images.shape[-3:-1] != (r, r):
             raise ValueError(f"images of shape {images.shape} are not (..., {r}, {r}, K) for this {r}x{r} grid")
         lead, k = images.shape[:-3], images.shape[-1]
+        if k > 1 and images.strides[-1] == 0:  # one traced channel broadcast to K wavelengths: bin it once
+            return np.broadcast_to(self.bin(images[..., :1]), lead + (self.n_cells, k))
         x = images.reshape((-1, r * r, k))[:, self._order, :]  # gathered in the images' own precision
         out = np.full((x.shape[0], self.n_cells, k), np.nan)
         if self._starts.size:
@@ -393,6 +394,8 @@ def simultaneous_z(m: int, confidence: float = 0.95, dof: float | None = None) -
     if m < 1:
         raise ValueError(f"the number of entries m must be >= 1, got {m}")
     q = 1.0 - (1.0 - confidence) / (2.0 * m)
+    from scipy.special import ndtri, stdtrit  # here: a chunk job bins cells without importing scipy (~0.5 s)
+
     return float(ndtri(q) if dof is None else stdtrit(dof, q))
 
 

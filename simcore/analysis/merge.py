@@ -134,22 +134,34 @@ def half_images(channel_sets, n_hit, wavelengths_nm):
     return out
 
 
-def batch_halves(batches_path) -> dict:
-    """The halves of one chunk from its batches (``batches.npz``: even batches -> A, odd -> B),
-    in the layout of :func:`half_images`."""
-    with np.load(batches_path) as b:
-        n_hit = b["n_hit"].astype(float)
-        if len(n_hit) < 2:
-            raise InputError("chunks", f"{batches_path} holds {len(n_hit)} batch; the noise floor needs 2 chunks or 2 batches",
-                             ">= 2")
-        out = {"n_hit": np.array([n_hit[0::2].sum(), n_hit[1::2].sum()])}
-        for mode in ("pol", "nonpol"):
-            if mode not in b:
-                out[mode] = None
-                continue
-            imgs = b[mode].astype(np.float64)
-            out[mode] = np.stack([np.tensordot(merge_weights(n_hit[h::2]), imgs[h::2], axes=1) for h in (0, 1)]).astype(np.float32)
+def batch_halves(batches) -> dict:
+    """The halves of one chunk from its batch images (even batches -> A, odd -> B), in the layout
+    of :func:`half_images`.  ``batches``: the arrays of :func:`simcore.sensor.batch_images`, or the
+    path of a ``batches.npz`` holding them."""
+    if not hasattr(batches, "keys"):
+        with np.load(batches) as b:
+            return batch_halves({k: b[k] for k in b})
+    n_hit = np.asarray(batches["n_hit"], float)
+    if len(n_hit) < 2:
+        raise InputError("chunks", f"a chunk of {len(n_hit)} batch; the noise floor needs 2 chunks or 2 batches", ">= 2")
+    out = {"n_hit": np.array([n_hit[0::2].sum(), n_hit[1::2].sum()])}
+    for mode in ("pol", "nonpol"):
+        if mode not in batches:
+            out[mode] = None
+            continue
+        imgs = np.asarray(batches[mode])
+        k = imgs.shape[-1]
+        if k > 1 and imgs.strides[-1] == 0:  # one traced channel broadcast to K wavelengths: halve it once
+            imgs = imgs[..., :1]
+        imgs = imgs.astype(np.float64)
+        halves = np.stack([np.tensordot(merge_weights(n_hit[h::2]), imgs[h::2], axes=1) for h in (0, 1)]).astype(np.float32)
+        out[mode] = np.broadcast_to(halves, halves.shape[:-1] + (k,))
     return out
+
+
+def write_halves(path, halves: dict) -> None:
+    """``halves.npz``: the arrays of :func:`half_images` / :func:`batch_halves` (absent modes left out)."""
+    io.write_npz(path, **{k: v for k, v in halves.items() if v is not None})
 
 
 def merge_runs(chunk_dirs, out_dir) -> dict:
@@ -168,12 +180,15 @@ def merge_runs(chunk_dirs, out_dir) -> dict:
     write_exr(out / "sensor.exr", {k: v.astype(np.float32) for k, v in images.items()})
     if len(chunk_dirs) >= 2:
         halves = half_images(channels, n_hit, summaries[0]["wavelengths_nm"])
+    elif (chunk_dirs[0] / "halves.npz").exists():  # a campaign chunk halved by its batches as it ran
+        with np.load(chunk_dirs[0] / "halves.npz") as h:
+            halves = {k: h[k] for k in h}
     elif (chunk_dirs[0] / "batches.npz").exists():
         halves = batch_halves(chunk_dirs[0] / "batches.npz")
     else:
         halves = None
     if halves is not None:
-        io.write_npz(out / "halves.npz", **{k: v for k, v in halves.items() if v is not None})
+        write_halves(out / "halves.npz", halves)
     io.write_json(out / "summary.json", merged)
     return merged
 

@@ -24,11 +24,14 @@ import json
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from ..io import atomic_path
+
+if TYPE_CHECKING:
+    import trimesh
 
 
 @dataclass(frozen=True)
@@ -135,13 +138,22 @@ def grid_faces(resolution: int) -> np.ndarray:
     ).astype(np.int32)
 
 
-def heightfield_mesh(heights: np.ndarray, size: float, z_offset: float = 0.0) -> trimesh.Trimesh:
-    """Triangle mesh of a square heightfield; face normals point up (+z)."""
+def heightfield_triangles(heights: np.ndarray, size: float, z_offset: float = 0.0):
+    """``(vertices (R*R, 3) float64, faces (2 (R-1)^2, 3) int32)`` of a square heightfield; face
+    normals point up (+z)."""
     r = heights.shape[0]
     x = grid_coordinates(size, r)
     gx, gy = np.meshgrid(x, x, indexing="ij")
     vertices = np.stack([gx.ravel(), gy.ravel(), heights.ravel() + z_offset], axis=1)
-    return trimesh.Trimesh(vertices=vertices, faces=grid_faces(r), process=False)
+    return vertices, grid_faces(r)
+
+
+def heightfield_mesh(heights: np.ndarray, size: float, z_offset: float = 0.0) -> trimesh.Trimesh:
+    """Triangle mesh of a square heightfield (:func:`heightfield_triangles`); face normals point up (+z)."""
+    import trimesh  # here, not at import: the tracer needs only the arrays, and trimesh takes ~1 s to import
+
+    vertices, faces = heightfield_triangles(heights, size, z_offset)
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
 def grid_slopes(heights: np.ndarray, size: float):

@@ -18,7 +18,7 @@ from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
 from numba import njit
 
-from .heightfield import HeightfieldSpec, cached_heightfield, heightfield_mesh
+from .heightfield import HeightfieldSpec, cached_heightfield, heightfield_triangles
 
 DEFAULT_GAP = 1.0
 
@@ -64,8 +64,7 @@ class LayerStack:
             heights = cached_heightfield(spec, cache_dir)
             if i > 0:
                 z_offset = self.interfaces[-1].z_min - gap - float(heights.max())
-            mesh = heightfield_mesh(heights, spec.size, z_offset)
-            vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int32)
+            vertices, faces = heightfield_triangles(heights, spec.size, z_offset)
             self.interfaces.append(
                 Interface(
                     spec=spec,

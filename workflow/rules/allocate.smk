@@ -8,7 +8,7 @@ rule estimate:
     the same from the first half of their batches (`_half`, the stability check of doubling the photons)."""
     localrule: True
     input:
-        batches=lambda wc: [f"{d}/batches.npz" for d in campaign_chunk_dirs(wc.scene, wc.theta, wc.n)],
+        cells=lambda wc: [f"{d}/cells.npz" for d in campaign_chunk_dirs(wc.scene, wc.theta, wc.n)],
         summaries=lambda wc: [f"{d}/summary.json" for d in campaign_chunk_dirs(wc.scene, wc.theta, wc.n)],
     output:
         full=f"{OUT}/estimates/{{scene}}/theta{{theta}}/chunks{{n}}.json",
@@ -41,7 +41,8 @@ checkpoint allocate:
         entries=lambda wc: [entry_key(s, t) for s, t in campaign_pairs()],
         photons_per_chunk=SIM["photons_per_chunk"],
         max_chunks=TARGETS["max_chunks"],
-        round_photons=TARGETS["round_photons"],
+        round_cpu_s=TARGETS["round_cpu_s"],
+        cost_model=TARGETS["cost_model"],
     wildcard_constraints:
         round=r"[0-9]+",
     threads: 1

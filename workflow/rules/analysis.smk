@@ -9,7 +9,7 @@ rule difference:
         summary=f"{OUT}/merged/campaign/{{scene}}/theta{{theta}}/summary.json",
         exr=f"{OUT}/merged/campaign/{{scene}}/theta{{theta}}/sensor.exr",
         halves=f"{OUT}/merged/campaign/{{scene}}/theta{{theta}}/halves.npz",
-        batches=final_batches,
+        cells=final_cells,
     output:
         stats=f"{OUT}/difference/{{scene}}/theta{{theta}}/stats.json",
         maps=f"{OUT}/difference/{{scene}}/theta{{theta}}/maps.npz",

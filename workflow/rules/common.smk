@@ -238,12 +238,16 @@ def round_files():
 def chunk_inputs(wildcards):
     n = final_chunks(wildcards.scene, wildcards.theta) if wildcards.mesh == "campaign" else n_chunks(wildcards.mesh)
     dirs = [run_dir(wildcards.mesh, wildcards.scene, wildcards.theta, c) for c in range(n)]
-    return {"summaries": [f"{d}/summary.json" for d in dirs], "exrs": [f"{d}/sensor.exr" for d in dirs]}
+    inputs = {"summaries": [f"{d}/summary.json" for d in dirs], "exrs": [f"{d}/sensor.exr" for d in dirs]}
+    if wildcards.mesh == "campaign" and n == 1:  # one chunk: the merge's halves are the chunk's own
+        inputs["halves"] = [f"{dirs[0]}/halves.npz"]
+    return inputs
 
 
-def final_batches(wildcards):
+def final_cells(wildcards):
+    """The cells.npz of an entry's final chunks (rule simulate_campaign)."""
     dirs = campaign_chunk_dirs(wildcards.scene, wildcards.theta, final_chunks(wildcards.scene, wildcards.theta))
-    return [f"{d}/batches.npz" for d in dirs]
+    return [f"{d}/cells.npz" for d in dirs]
 
 
 def heitz_chunks(wildcards=None):

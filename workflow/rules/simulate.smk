@@ -27,22 +27,28 @@ rule scene:
 
 
 rule simulate_campaign:
-    """One campaign chunk: `simcore run` with a seed derived from (scene, theta, chunk) and the
-    images of its independent batches (simulate.batches_per_chunk; batches.npz, the input of every interval)."""
+    """One campaign chunk: the run of `simcore run` with a seed derived from (scene, theta, chunk); its
+    independent batches (simulate.batches_per_chunk) binned to the analysis cells (cells.npz, the input
+    of every interval) and halved (halves.npz) as it runs (workflow/scripts/simulate_chunk.py)."""
     input:
         scene=f"{OUT}/scenes/campaign/{{scene}}.yaml",
     output:
         summary=f"{OUT}/runs/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}/summary.json",
         exr=f"{OUT}/runs/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}/sensor.exr",
-        batches=f"{OUT}/runs/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}/batches.npz",
+        cells=f"{OUT}/runs/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}/cells.npz",
+        halves=f"{OUT}/runs/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}/halves.npz",
     params:
-        theta_deg=lambda wc: repr(wfcommon.theta_degrees(wc.theta)),
+        theta_deg=lambda wc: wfcommon.theta_degrees(wc.theta),
         photons=SIM["photons_per_chunk"],
         chunk_photons=SIM["chunk_photons"],
         batches=BATCHES,
         event_mixture=lambda wc: event_mixture(wc.scene),
         seed=lambda wc: wfcommon.chunk_seed(wc.scene, wc.theta, int(wc.chunk)),
         max_interactions=SIM.get("max_interactions", 256),
+        # the cells are part of the chunk's output: changing them reruns the chunks
+        cells=ANALYSIS["cells"],
+        extra_dtheta_deg=ANALYSIS.get("extra_dtheta_deg", []),
+        extra_grids=ANALYSIS.get("extra_grids", []),
     threads: 1
     resources:
         mem_mb=lambda wc, attempt: sim_mem_mb(wc, attempt, "campaign"),
@@ -53,12 +59,8 @@ rule simulate_campaign:
         f"{OUT}/logs/simulate/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}.log",
     benchmark:
         f"{OUT}/benchmarks/simulate/campaign/{{scene}}/theta{{theta}}/chunk{{chunk}}.tsv"
-    shell:
-        "simcore run {input.scene} --theta {params.theta_deg} --photons {params.photons}"
-        " --chunk-photons {params.chunk_photons} --batches {params.batches} --event-mixture {params.event_mixture}"
-        " --batch-images"
-        " --seed {params.seed} --max-interactions {params.max_interactions}"
-        " --workers 1 --out $(dirname {output.summary}) > {log} 2>&1"
+    script:
+        "../scripts/simulate_chunk.py"
 
 
 rule simulate:

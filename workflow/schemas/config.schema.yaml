@@ -182,7 +182,7 @@ properties:
   targets:
     type: object
     additionalProperties: false
-    required: [initial_chunks, max_chunks, rounds, round_photons]
+    required: [initial_chunks, max_chunks, rounds, round_cpu_s, cost_model]
     description: what counts as an answer per entry, and the adaptive allocation (docs/statistics.md)
     properties:
       confidence:
@@ -224,11 +224,24 @@ properties:
         minimum: 1
         maximum: 20
         description: simulation rounds in all (round 1 plus rounds-1 adaptive ones)
-      round_photons:
-        type: integer
-        minimum: 1
-        maximum: 1000000000000
-        description: photons an adaptive round may add over all entries (granted cheapest answer first)
+      round_cpu_s:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1000000000
+        description: modelled CPU-seconds an adaptive round may add over all entries (granted cheapest answer first; cost_model)
+      cost_model:
+        type: object
+        additionalProperties: false
+        required: [per_chunk_s, per_mtriangle_s, per_mcast_s, per_mcast_channel_s]
+        description: >-
+          CPU-seconds of a chunk from deterministic features of the entry's chunks (workflow/scripts/allocate.py,
+          chunk_cpu_s): per_chunk_s + per_mtriangle_s x mesh triangles / 1e6 + ray casts / 1e6 x (per_mcast_s +
+          per_mcast_channel_s x traced channels); fit with scripts/chunk_cost_model.py
+        properties:
+          per_chunk_s: {type: number, minimum: 0, description: "fixed CPU-s of a chunk (process start, outputs)"}
+          per_mtriangle_s: {type: number, minimum: 0, description: "CPU-s per million mesh triangles (mesh, Embree build)"}
+          per_mcast_s: {type: number, minimum: 0, description: "CPU-s per million ray casts"}
+          per_mcast_channel_s: {type: number, minimum: 0, description: "CPU-s per million ray casts and traced channel (Stokes events)"}
   scatmech:
     type: object
     additionalProperties: false

@@ -3,11 +3,15 @@ the next round (docs/statistics.md, "How the campaign uses it").
 
 An answered entry (resolved or bounded, ADM and, for conductors, MDM) keeps its chunks. An open
 entry asks for ``ceil(photons_needed / photons_per_chunk)`` chunks in all (at least one more), at
-most ``max_chunks``. The round's photons are capped (``round_photons``): requests are granted in
-the order of the photons each entry is predicted to need for its answer, cheapest first, so that
-entries the cap lets reach their answer come before those predicted to need more than
-``max_chunks`` (which get only what is left); a request the rest of the round's photons cannot
-cover gets what is left, in whole chunks. An entry still open after the last round is ``budget``.
+most ``max_chunks``. What a round may add is capped in CPU-seconds (``round_cpu_s``), because the
+campaign's budget is time and a photon of a three-layer metal stack costs several times one of a
+single dielectric interface. A chunk's CPU-seconds come from a cost model of deterministic features
+of the entry's chunks (:func:`chunk_cpu_s`, ``targets.cost_model``), not from measured times, so that
+a rerun on another machine schedules the same chunks and gives the same numbers. Requests are
+granted in the order of the CPU-seconds each entry is predicted to need for its answer, cheapest
+first; entries predicted to need more than ``max_chunks`` come after all the others and get only
+what is left; a request the rest of the round cannot cover gets what is left, in whole chunks. An
+entry still open after the last round is ``budget``.
 """
 
 import json
@@ -19,7 +23,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
 
-def allocate(estimates: dict, photons_per_chunk: int, max_chunks: int, round_photons: int) -> dict:
+def chunk_cpu_s(features: dict, model: dict) -> float:
+    """Modelled CPU-seconds of one chunk of an entry, from the deterministic features of its chunks
+    (the rule estimate's ``chunk_features``): ``triangles`` of the meshes, mean ray ``casts`` per chunk
+    and ``traced_channels``::
+
+        per_chunk_s + per_mtriangle_s T / 1e6 + (casts / 1e6) (per_mcast_s + per_mcast_channel_s K)
+
+    (process start, mesh and Embree build; tracing; the per-wavelength Stokes events).  The
+    coefficients are ``targets.cost_model``, fitted by ``python scripts/chunk_cost_model.py RESULTS``."""
+    m_casts = float(features["casts"]) / 1e6
+    return (float(model["per_chunk_s"]) + float(model["per_mtriangle_s"]) * float(features["triangles"]) / 1e6
+            + m_casts * (float(model["per_mcast_s"]) + float(model["per_mcast_channel_s"]) * float(features["traced_channels"])))
+
+
+def allocate(estimates: dict, photons_per_chunk: int, max_chunks: int, round_cpu_s: float, cost_model: dict) -> dict:
     """``{entry: estimate}`` (the rule estimate's JSON) -> ``{entry: allocation}`` (module docstring)."""
     out, requests = {}, []
     for key, est in estimates.items():
@@ -28,30 +46,36 @@ def allocate(estimates: dict, photons_per_chunk: int, max_chunks: int, round_pho
         needed_chunks = math.ceil(head["photons_needed"] / photons_per_chunk)
         want = n if head["answered"] else min(max_chunks, max(n + 1, needed_chunks))
         reachable = head["answered"] or needed_chunks <= max_chunks
+        cpu_chunk = chunk_cpu_s(est["chunk_features"], cost_model)
+        cpu_needed = 0.0 if head["answered"] else max(needed_chunks - n, 1) * cpu_chunk
         lobe = est["grids"][head["grid"]]["lobes"][f"{head['fraction']:g}"]
         out[key] = {"chunks": n, "next_chunks": n, "requested_chunks": want, "answered": head["answered"],
                     "at_cap": n >= max_chunks, "reachable_within_cap": reachable, "photons_needed": head["photons_needed"],
+                    "chunk_cpu_s_model": cpu_chunk, "cpu_s_needed_model": cpu_needed,
                     **{f"{q}_status": lobe[q]["status"] for q in ("adm", "mdm") if q in lobe},
                     **{f"{q}_interval": [lobe[q]["value"], lobe[q]["low"], lobe[q]["high"]] for q in ("adm", "mdm") if q in lobe}}
         if want > n:
-            requests.append((head["photons_needed"], key, want - n))
-    left = int(round_photons) // int(photons_per_chunk)  # chunks this round may add in all
-    for _, key, extra in sorted(requests):
-        grant = min(extra, left)
+            requests.append((not reachable, cpu_needed, key, want - n, cpu_chunk))
+    left = float(round_cpu_s)  # modelled CPU-seconds this round may add in all
+    for _, _, key, extra, cpu_chunk in sorted(requests):
+        grant = min(extra, int(left // cpu_chunk))
         out[key]["next_chunks"] += grant
-        left -= grant
+        left -= grant * cpu_chunk
     return out
 
 
 if "snakemake" in globals():
     sm = snakemake  # noqa: F821  (injected by Snakemake)
     estimates = {key: wfcommon.read_json(path) for key, path in zip(sm.params.entries, sm.input)}
-    out = allocate(estimates, int(sm.params.photons_per_chunk), int(sm.params.max_chunks), int(sm.params.round_photons))
+    out = allocate(estimates, int(sm.params.photons_per_chunk), int(sm.params.max_chunks), float(sm.params.round_cpu_s),
+                   dict(sm.params.cost_model))
     with open(sm.log[0], "w") as log:
         for key, e in out.items():
             print(f"{key}: {e['chunks']} -> {e['next_chunks']} chunks (asked {e['requested_chunks']}; "
-                  f"{'answered' if e['answered'] else 'open'}; needs {e['photons_needed']:.3g} photons)", file=log)
+                  f"{'answered' if e['answered'] else 'open'}; needs {e['photons_needed']:.3g} photons, "
+                  f"{e['cpu_s_needed_model']:.0f} CPU-s at {e['chunk_cpu_s_model']:.1f} a chunk)", file=log)
         n_open = sum(not v["answered"] for v in out.values())
+        added = [(v["next_chunks"] - v["chunks"], v["chunk_cpu_s_model"]) for v in out.values()]
         print(f"round {sm.params.round}: {len(out) - n_open} of {len(out)} answered; "
-              f"{sum(v['next_chunks'] - v['chunks'] for v in out.values())} chunks scheduled", file=log)
+              f"{sum(c for c, _ in added)} chunks scheduled, {sum(c * t for c, t in added):.0f} modelled CPU-s", file=log)
     wfcommon.write_text_atomic(sm.output[0], json.dumps(out, indent=1))

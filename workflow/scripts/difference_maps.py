@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
-from simcore.analysis.answer import CellSpec, Targets, binned_batches, entry_answer  # noqa: E402
+from simcore.analysis.answer import Targets, binned_batches, entry_answer  # noqa: E402
 from simcore.analysis.difference import analyse_run  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
@@ -30,15 +30,12 @@ with open(sm.log[0], "w") as log:
     headline = float(sm.params.headline)
     stats, maps = analyse_run(merged, int(sm.params.map_grid), thresholds)
     stats["theta_label"] = sm.wildcards.theta
-    chunk_dirs = [Path(p).parent for p in sm.input.batches]
+    chunk_dirs = [Path(p).parent for p in sm.input.cells]
     first = wfcommon.read_json(chunk_dirs[0] / "summary.json")
     t = sm.params.targets
     targets = Targets(**{k: t[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")})
-    cells = dict(sm.params.cells)
-    specs = [CellSpec(kind="polar", **cells)]
-    specs += [CellSpec(kind="polar", **{**cells, "dtheta_deg": float(d)}, grid=int(d)) for d in sm.params.extra_dtheta_deg]
-    specs += [CellSpec(kind="cartesian", grid=int(g)) for g in sm.params.extra_grids]
-    batches = binned_batches(chunk_dirs, specs)  # read once, for both answers below
+    specs = wfcommon.campaign_cell_specs(dict(sm.params.cells), sm.params.extra_dtheta_deg, sm.params.extra_grids)
+    batches = binned_batches(chunk_dirs, specs)  # the chunks' cells.npz, read once for both answers below
     stats["answer"] = entry_answer(chunk_dirs, first, targets, fractions, specs, headline, batches=batches)
     a = int(sm.params.n_angles)
     sim_targets = Targets(confidence=1.0 - (1.0 - targets.confidence) / a, rel_half_width=targets.rel_half_width,

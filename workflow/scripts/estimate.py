@@ -15,12 +15,14 @@ with open(sm.log[0], "w") as log:
     dirs = [Path(p).parent for p in sm.input.summaries]
     targets, cells = wfcommon.campaign_answer_settings(sm.params.targets, sm.params.cells)
     headline = float(sm.params.headline)
-    first_summary = wfcommon.read_json(sm.input.summaries[0])
-    batches = binned_batches(dirs, [cells])  # read once, for the estimate and its half
-    cpu_s = sum(float(wfcommon.read_json(p)["timing"]["total_s"] or 0.0) for p in sm.input.summaries)
+    summaries = [wfcommon.read_json(p) for p in sm.input.summaries]
+    batches = binned_batches(dirs, [cells])  # the chunks' cells.npz, read once for the estimate and its half
+    cpu_s = sum(float(s["timing"]["total_s"] or 0.0) for s in summaries)
+    features = wfcommon.chunk_features(summaries)  # for the allocation's cost model
     for path, half in ((sm.output.full, False), (sm.output.half, True)):
-        answer = entry_answer(dirs, first_summary, targets, [headline], [cells], headline, half=half, batches=batches)
+        answer = entry_answer(dirs, summaries[0], targets, [headline], [cells], headline, half=half, batches=batches)
         answer["timing"] = {"cpu_s": cpu_s / 2 if half else cpu_s}
+        answer["chunk_features"] = features
         wfcommon.write_text_atomic(path, json.dumps(answer, indent=1))
         lobe = answer["grids"]["polar"]["lobes"][f"{headline:g}"]
         for q in ("adm", "mdm"):

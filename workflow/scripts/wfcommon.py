@@ -179,6 +179,29 @@ def save_figure(fig, path, dpi: int = 110):
     _save(fig, path, dpi=dpi)
 
 
+def chunk_features(summaries) -> dict:
+    """Deterministic features of an entry's chunk runs (their ``summary.json``), the input of the
+    allocation's cost model (workflow/scripts/allocate.py, ``chunk_cpu_s``): mean ray ``casts`` per
+    chunk, ``triangles`` of the heightfield meshes (``2 (R - 1)^2`` per layer of resolution R; 0 for
+    the mesh-free Smith walk) and ``traced_channels``."""
+    first = summaries[0]
+    resolutions = (first.get("mesh") or {}).get("resolutions") or []
+    return {"casts": sum(float(s["timing"]["casts"]) for s in summaries) / len(summaries),
+            "triangles": sum(2 * (int(r) - 1) ** 2 for r in resolutions),
+            "traced_channels": int(first["plan"]["traced_channels"])}
+
+
+def campaign_cell_specs(cells: dict, extra_dtheta_deg, extra_grids):
+    """The campaign's analysis cells, headline first (configs/campaign/*.yaml ``analysis``): the
+    polar ``cells``, the same with the ``extra_dtheta_deg`` band widths, the Cartesian ``extra_grids``."""
+    from simcore.analysis.answer import CellSpec
+
+    specs = [CellSpec(kind="polar", **cells)]
+    specs += [CellSpec(kind="polar", **{**cells, "dtheta_deg": float(d)}, grid=int(d)) for d in extra_dtheta_deg]
+    specs += [CellSpec(kind="cartesian", grid=int(g)) for g in extra_grids]
+    return specs
+
+
 def campaign_answer_settings(targets: dict, cells: dict):
     """The campaign's :class:`~simcore.analysis.answer.Targets` and headline polar
     :class:`~simcore.analysis.answer.CellSpec` from the config's ``targets`` and ``analysis.cells``."""
