@@ -105,8 +105,9 @@ def bin_batches(arrays, cell_specs, grids=None, source: str = "the batches") -> 
 def write_batch_cells(path, arrays, cell_specs) -> None:
     """``cells.npz`` of a chunk run: ``n_hit (B,)``, the sensor ``resolution`` and, per cell grid
     ``label``, ``{label}.pol`` and ``{label}.nonpol`` ``(B, C, K)`` from :func:`bin_batches`, with
-    ``{label}.spec`` (the :class:`CellSpec` as JSON, checked on reading).  A few MB, against tens of MB of pixels: the
-    interval jobs read these instead of re-binning every chunk's batch images."""
+    ``{label}.spec`` (the :class:`CellSpec` as JSON, checked on reading).  Stored uncompressed
+    (27 MB for a 9-wavelength chunk of the default preset, against 52 MB of deflated pixels), it is
+    read in a fraction of a second: the interval jobs no longer re-bin every chunk's batch images."""
     out = {"n_hit": np.asarray(arrays["n_hit"]), "resolution": np.int64(arrays["pol"].shape[1])}
     specs = {spec.label: spec for spec in cell_specs}
     for label, (pol, nonpol) in bin_batches(arrays, specs.values()).items():
