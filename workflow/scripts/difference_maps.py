@@ -32,8 +32,7 @@ with open(sm.log[0], "w") as log:
     stats["theta_label"] = sm.wildcards.theta
     chunk_dirs = [Path(p).parent for p in sm.input.cells]
     first = wfcommon.read_json(chunk_dirs[0] / "summary.json")
-    t = sm.params.targets
-    targets = Targets(**{k: t[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")})
+    targets, _ = wfcommon.campaign_answer_settings(sm.params.targets, dict(sm.params.cells))
     specs = wfcommon.campaign_cell_specs(dict(sm.params.cells), sm.params.extra_dtheta_deg, sm.params.extra_grids)
     batches = binned_batches(chunk_dirs, specs)  # the chunks' cells.npz, read once for both answers below
     stats["answer"] = entry_answer(chunk_dirs, first, targets, fractions, specs, headline, batches=batches)

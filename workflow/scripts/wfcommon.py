@@ -205,7 +205,7 @@ def campaign_cell_specs(cells: dict, extra_dtheta_deg, extra_grids):
 def campaign_answer_settings(targets: dict, cells: dict):
     """The campaign's :class:`~simcore.analysis.answer.Targets` and headline polar
     :class:`~simcore.analysis.answer.CellSpec` from the config's ``targets`` and ``analysis.cells``."""
-    from simcore.analysis.answer import CellSpec, Targets
+    from simcore.analysis.answer import Targets
 
     return (Targets(**{k: targets[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")}),
-            CellSpec(kind="polar", **cells))
+            campaign_cell_specs(cells, [], [])[0])
