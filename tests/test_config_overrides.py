@@ -24,8 +24,10 @@ def documented_overrides():
                 text = text.split("#", 1)[0]
                 if "--config" not in text:
                     continue
+                tail = text[text.index("--config") + len("--config"):]
+                tail = tail.split("`", 1)[0]  # a code span that began on an earlier line ends here
                 try:
-                    tokens = shlex.split(text[text.index("--config") + len("--config"):])
+                    tokens = shlex.split(tail)
                 except ValueError:
                     continue
                 args = []
