@@ -9,3 +9,9 @@
 # Snakemake may wait up to one window before it exits. The cluster profile (configs/slurm) keeps
 # its own submission rate.
 max-jobs-per-timespan: "1000/10s"
+# The greedy job selector instead of the ILP one (Snakemake's default when pulp is installed): the
+# ILP solves a program in a CBC child process at every scheduling pass, to save temporary files and
+# balance resources this workflow does not declare. On the smoke campaign part (435 jobs) it cost
+# 27.2 s of scheduler CPU against 13.7 s with greedy and 9 s more in solver processes, 7 % of the run's
+# CPU outside the chunks (workflow/README.md, "Measured").
+scheduler: greedy
