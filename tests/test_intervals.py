@@ -450,59 +450,73 @@ def test_classify():
             classify(_iv(0.05, 0.04, 0.06), **bad)
 
 
-def _scaled(iv, factor):
-    """The interval with its half-widths multiplied by ``factor`` (value fixed)."""
-    return MaxInterval(iv.value, iv.value - factor * (iv.value - iv.low), iv.value + factor * (iv.high - iv.value),
-                       iv.argmax, iv.n_cells, iv.z)
+def _answer_at(values, se, mask, photons, n, dof=None):
+    """What classify says of the interval at ``n`` photons: every error scaled by sqrt(photons / n),
+    with ``(dof + 1) n / photons - 1`` degrees of freedom when ``dof`` is given."""
+    n_dof = None if dof is None else (dof + 1) * n / photons - 1
+    return classify(max_interval(np.asarray(values, float), np.asarray(se, float) * math.sqrt(photons / n), mask, 0.95, n_dof))
 
 
-@pytest.mark.parametrize("iv, answer", [
-    (_iv(0.05, 0.03, 0.075), "resolved"),  # far from the level: resolving is the only way
-    (_iv(0.002, 0.0, 0.014), "bounded"),
-    (_iv(0.008, 0.001, 0.02), "bounded"),
+@pytest.mark.parametrize("x, se, answer, closed_form", [
+    # one entry, z = 1.96: resolved needs 1.96 se s <= 0.2 x, bounded needs x + 1.96 se s < 0.01
+    (0.05, 0.01, "resolved", (1.96 * 0.01 / (0.2 * 0.05)) ** 2),
+    (0.002, 0.005, "bounded", (1.96 * 0.005 / (0.01 - 0.002)) ** 2),
+    (0.008, 0.004, "bounded", (1.96 * 0.004 / (0.01 - 0.008)) ** 2),
 ])
-def test_photons_to_answer_scaling(iv, answer):
+def test_photons_to_answer_scaling(x, se, answer, closed_form):
+    photons, mask = 10**6, np.ones(1, bool)
+    n = photons_to_answer([x], [se], mask, photons, margin=1.0)
+    z = simultaneous_z(1)
+    assert n == pytest.approx(photons * closed_form * (z / 1.96) ** 2, rel=0.002)
+    assert _answer_at([x], [se], mask, photons, n) == answer
+    assert _answer_at([x], [se], mask, photons, 0.99 * n) is None  # to the bisection's 0.1 %, 1 % fewer do not answer
+    assert abs(photons_to_answer([x], [se], mask, photons, margin=1.2) - 1.2 * n) <= 2
+
+
+def test_photons_to_answer_scales_each_entry():
+    """A noisy entry below the maximum sets the upper bound now; with more photons its bound falls
+    towards its own value, so far fewer photons answer than a scaling of the interval's
+    half-widths as a whole predicts."""
     photons = 10**6
-    n = photons_to_answer(iv, photons, margin=1.0)
-    assert n > photons
-    assert classify(_scaled(iv, math.sqrt(photons / n))) == answer
-    assert classify(_scaled(iv, math.sqrt(photons / (0.97 * n)))) is None  # 3 % fewer photons do not answer
-    assert abs(photons_to_answer(iv, photons, margin=1.2) - 1.2 * n) <= 2
+    x, se, mask = np.array([0.05, 0.03]), np.array([0.002, 0.03]), np.ones(2, bool)
+    iv = max_interval(x, se, mask)
+    assert iv.high == pytest.approx(0.03 + iv.z * 0.03)  # the noisy entry's bound, above the maximum's
+    n = photons_to_answer(x, se, mask, photons, margin=1.0)
+    # the noisy entry's bound must fall to 1.2 x 0.05: 0.03 + z 0.03 s <= 0.06
+    assert n == pytest.approx(photons * (iv.z * 0.03 / 0.03) ** 2, rel=0.002)
+    assert _answer_at(x, se, mask, photons, n) == "resolved"
+    assert _answer_at(x, se, mask, photons, 0.99 * n) is None
+    as_a_whole = photons * ((iv.high - iv.value) / (0.2 * iv.value)) ** 2
+    assert n < as_a_whole / 3
 
 
-@pytest.mark.parametrize("iv, answer", [
-    (_iv(0.05, 0.03, 0.075), "resolved"),
-    (_iv(0.008, 0.001, 0.02), "bounded"),
-])
-def test_photons_to_answer_with_shrinking_quantile(iv, answer):
-    """With dof given, N also buys degrees of freedom: z(N) / z scales the half-widths too."""
+def test_photons_to_answer_with_shrinking_quantile():
+    """With dof given, N also buys degrees of freedom: the quantile shrinks with the errors."""
     m, dof, photons = 300, 15, 10**6
-    z = simultaneous_z(m, 0.95, dof)
-    iv = MaxInterval(iv.value, iv.low, iv.high, 0, m, z)
-    fixed = photons_to_answer(iv, photons, margin=1.0)
-    n = photons_to_answer(iv, photons, margin=1.0, dof=dof)
-    assert photons < n < fixed  # more batches: a smaller quantile, fewer photons
-
-    def at(n_photons):
-        z_n = simultaneous_z(m, 0.95, (dof + 1) * n_photons / photons - 1)
-        return classify(_scaled(iv, math.sqrt(photons / n_photons) * z_n / z))
-
-    assert at(n) == answer
-    assert at(0.99 * n) is None  # to the bisection's 0.1 %, 1 % fewer do not answer
-    # many batches already: the quantile barely moves, and the prediction is the fixed-z one
-    iv_many = MaxInterval(iv.value, iv.low, iv.high, 0, m, simultaneous_z(m, 0.95, 10**6))
-    assert photons_to_answer(iv_many, photons, margin=1.0, dof=10**6) == pytest.approx(fixed, rel=0.002)
+    x, se = np.full(m, 0.01), np.full(m, 0.004)
+    x[0], mask = 0.05, np.ones(m, bool)
+    normal = photons_to_answer(x, se, mask, photons, margin=1.0)
+    # the quantile held at its value for 15 dof: the errors scaled by z_t / z_normal, normal after
+    fixed_t = photons_to_answer(x, se * simultaneous_z(m, 0.95, dof) / simultaneous_z(m), mask, photons, margin=1.0)
+    n = photons_to_answer(x, se, mask, photons, margin=1.0, dof=dof)
+    assert photons < normal < n < fixed_t  # more batches: a smaller quantile, fewer photons than at fixed z
+    assert _answer_at(x, se, mask, photons, n, dof) == "resolved"
+    assert _answer_at(x, se, mask, photons, 0.99 * n, dof) is None
+    # many batches already: the quantile barely moves, and the prediction is the normal one
+    assert photons_to_answer(x, se, mask, photons, margin=1.0, dof=10**7) == pytest.approx(normal, rel=0.003)
 
 
 def test_photons_to_answer_special_cases():
-    assert photons_to_answer(_iv(0.05, 0.045, 0.055), 1234) == 1234  # answered: the current count
-    assert photons_to_answer(_iv(0.0, 0.0, 0.0), 1234) == 1234  # noise-free zero is bounded now
-    assert photons_to_answer(_iv(0.05, 0.0, np.inf), 1234) == UNREACHABLE_PHOTONS
-    assert photons_to_answer(max_interval(np.ones(2), np.ones(2), np.zeros(2, bool)), 1234) == UNREACHABLE_PHOTONS
+    one = np.ones(1, bool)
+    assert photons_to_answer([0.05], [0.001], one, 1234) == 1234  # answered: the current count
+    assert photons_to_answer([0.0], [0.0], one, 1234) == 1234  # noise-free zero is bounded now
+    assert photons_to_answer([0.05, 0.01], [0.01, np.inf], np.ones(2, bool), 1234) == UNREACHABLE_PHOTONS
+    assert photons_to_answer([0.05, np.nan], [0.01, 0.01], np.ones(2, bool), 1234) == UNREACHABLE_PHOTONS
+    assert photons_to_answer(np.ones(2), np.ones(2), np.zeros(2, bool), 1234) == UNREACHABLE_PHOTONS
     with pytest.raises(ValueError, match="photons"):
-        photons_to_answer(_iv(0.05, 0.0, 0.1), 0)
+        photons_to_answer([0.05], [0.01], one, 0)
     with pytest.raises(ValueError, match="margin"):
-        photons_to_answer(_iv(0.05, 0.0, 0.1), 10, margin=0.5)
+        photons_to_answer([0.05], [0.01], one, 10, margin=0.5)
 
 
 def test_noise_free_batches_end_to_end():
@@ -515,7 +529,7 @@ def test_noise_free_batches_end_to_end():
     half = dm_estimate(pol, 0.5 * pol, np.full(b, 10.0))
     iv = lobe_intervals(half, np.ones(5, bool))["adm"]
     assert (iv.value, iv.low, iv.high) == (0.5, 0.5, 0.5) and classify(iv) == "resolved"
-    assert photons_to_answer(iv, 100) == 100
+    assert photons_to_answer(half.adm, half.se_adm, np.ones(5, bool), 100) == 100
 
 
 # ----------------------------------------------------------------------------- the docs' table

@@ -15,8 +15,8 @@ docs/statistics.md:
 * ``resolved``: the interval lies within +-``rel_half_width`` of the value; ``bounded``: its
   upper end is below ``decision_level``; otherwise the entry is open (and ``budget`` when the
   campaign has no photons left for it);
-* the photons an open entry still needs are predicted from the 1/sqrt(N) scaling of the
-  interval (:func:`simcore.analysis.intervals.photons_to_answer`).
+* the photons an open entry still needs are predicted from the 1/sqrt(N) scaling of every lobe
+  cell's error (:func:`simcore.analysis.intervals.photons_to_answer`).
 
 The lobe (cells with ``f_pol >= fraction x peak`` at every wavelength) is taken on the merged
 image, on analysis cells of comparable solid angle up to the horizon
@@ -193,8 +193,8 @@ def lobe_answer(est, grid: CellGrid, fraction: float, targets: Targets, photons:
         iv = max_interval(values, se, m, targets.confidence, dof)
         entry = _interval_dict(iv, grid, per_wl, k)
         entry["status"] = classify(iv, targets.rel_half_width, targets.decision_level)
-        entry["photons_needed"] = int(photons_to_answer(iv, photons, targets.rel_half_width, targets.decision_level,
-                                                        targets.margin, dof, targets.confidence))
+        entry["photons_needed"] = int(photons_to_answer(values, se, m, photons, targets.rel_half_width,
+                                                        targets.decision_level, targets.margin, dof, targets.confidence))
         out[name] = entry
     return out
 

@@ -26,9 +26,9 @@ import numpy as np
 from ..sensor import pixel_directions
 from .difference import cell_angles, dm_maps, masked_max
 
-#: Returned by :func:`photons_to_answer` when no photon count answers the question under
-#: ``1/sqrt(N)`` scaling (infinite half-width, or a value that is neither > 0 nor below the
-#: decision level): the largest signed 64-bit integer.
+#: Returned by :func:`photons_to_answer` (and :func:`photons_to_clear`) when no photon count
+#: answers the question under ``1/sqrt(N)`` scaling (an infinite error, an empty interval): the
+#: largest signed 64-bit integer.
 UNREACHABLE_PHOTONS = 2**63 - 1
 
 MIN_BATCHES = 8
@@ -467,68 +467,48 @@ def classify(iv: MaxInterval, rel_half_width: float = 0.2, decision_level: float
     return None
 
 
-def photons_to_answer(iv: MaxInterval, photons: int, rel_half_width: float = 0.2, decision_level: float = 0.01,
+def photons_to_answer(values, se, mask, photons: int, rel_half_width: float = 0.2, decision_level: float = 0.01,
                       margin: float = 1.2, dof: float | None = None, confidence: float = 0.95) -> int:
-    """Predicted total photons for the cheaper answer, from ``1/sqrt(N)`` scaling of the half-widths.
+    """Predicted total photons for the cheaper answer, from ``1/sqrt(N)`` scaling of every entry's error.
 
-    With ``u = high - value`` and ``l = value - low`` now (at ``photons``) and the value held
-    fixed, ``N`` photons give half-widths ``u s``, ``l s``, ``s = sqrt(photons / N)``:
+    At ``N`` photons each masked entry keeps its value ``x_i`` and its standard error shrinks to
+    ``se_i sqrt(photons / N)``; the interval is then :func:`max_interval` of those entries, as
+    the campaign will compute it, and ``N`` is the smallest photon count (to 0.1 %, by
+    bisection) whose interval :func:`classify` answers.  Scaling every entry on its own matters
+    when the bound is set by another entry than the maximum (a noisy cell whose ``x + z se``
+    exceeds the maximum's): that entry's bound falls towards its value, below the maximum, and
+    a scaling of the interval's half-widths as a whole would ask for several times the photons.
 
-    * resolved needs ``max(u, l) s <= rel_half_width value``:
-      ``N_r = photons (max(u, l) / (rel_half_width value))^2`` (only for ``value > 0``);
-    * bounded needs ``value + u s < decision_level``:
-      ``N_b = photons (u / (decision_level - value))^2`` (only for ``value < decision_level``).
+    When the degrees of freedom ``dof`` (batches - 1) are given, the batches grow with the
+    photons (``B(N) = (dof + 1) N / photons``), so the Student-t quantile shrinks too.
 
-    When the interval's Student-t degrees of freedom ``dof`` (batches - 1) are given, the
-    batches grow with the photons (``B(N) = (dof + 1) N / photons``), so the quantile shrinks
-    too: ``s = sqrt(photons / N) z(N) / z`` with ``z(N)`` = :func:`simultaneous_z` for
-    ``iv.n_cells`` entries and ``B(N) - 1`` degrees of freedom, ``z = iv.z``.  ``N`` is then the
-    smallest photon count (to 0.1 %, by bisection) that meets the target.
-
-    Returns the smallest integer above ``margin min(N_r, N_b)`` (bounded is a strict
-    inequality); ``photons`` when :func:`classify` already answers;
-    :data:`UNREACHABLE_PHOTONS` when neither answer is reachable (infinite or NaN half-widths,
-    an empty interval).
+    Returns the smallest integer above ``margin N``; ``photons`` when the interval already
+    answers; :data:`UNREACHABLE_PHOTONS` when no photon count answers (an empty mask, a masked
+    entry without a finite value or error, an answer beyond ``photons * 1e12``).
     """
     _check_targets(rel_half_width, decision_level)
     if not photons > 0:
         raise ValueError(f"photons must be > 0, got {photons}")
     if not margin >= 1:
         raise ValueError(f"margin must be >= 1, got {margin}")
-    if classify(iv, rel_half_width, decision_level) is not None:
+    se = np.asarray(se, float)
+
+    def answers(n: float) -> bool:
+        n_dof = None if dof is None else max((dof + 1) * n / photons - 1, dof)
+        return classify(max_interval(values, se * np.sqrt(photons / n), mask, confidence, n_dof),
+                        rel_half_width, decision_level) is not None
+
+    if answers(photons):
         return int(photons)
-    v, u, l = iv.value, iv.high - iv.value, iv.value - iv.low
-    if not (np.isfinite(v) and np.isfinite(u) and np.isfinite(l)):
-        return UNREACHABLE_PHOTONS
-    need = []
-    if v > 0:
-        need.append(photons * (max(u, l) / (rel_half_width * v)) ** 2)
-    if v < decision_level:
-        need.append(photons * (u / (decision_level - v)) ** 2)
-    if not need:
-        return UNREACHABLE_PHOTONS
-    if dof is not None:
-        need = [_with_shrinking_quantile(n, iv, photons, dof, confidence) for n in need]
-    n = margin * min(need)
-    return int(np.floor(n)) + 1 if n < UNREACHABLE_PHOTONS else UNREACHABLE_PHOTONS
-
-
-def _with_shrinking_quantile(n_fixed_z: float, iv: MaxInterval, photons: int, dof: float, confidence: float) -> float:
-    """The smallest ``N`` in ``[photons, n_fixed_z]`` with ``N >= n_fixed_z (z(N) / z)^2``
-    (:func:`photons_to_answer`); the right side falls as ``N`` grows, so bisection finds it."""
-    if not (np.isfinite(n_fixed_z) and np.isfinite(iv.z) and iv.z > 0) or n_fixed_z <= photons:
-        return n_fixed_z
-    batches_per_photon = (dof + 1) / photons
-
-    def meets(n):
-        z_n = simultaneous_z(iv.n_cells, confidence, max(batches_per_photon * n - 1, dof))
-        return n >= n_fixed_z * (z_n / iv.z) ** 2
-
-    lo, hi = float(photons), float(n_fixed_z)
+    lo, hi = float(photons), 2.0 * photons
+    while not answers(hi):  # the interval narrows as N grows: find an N that answers, then bisect
+        lo, hi = hi, 8.0 * hi
+        if hi > photons * 1e12:
+            return UNREACHABLE_PHOTONS
     while hi > lo * 1.001:
         mid = np.sqrt(lo * hi)
-        lo, hi = (lo, mid) if meets(mid) else (mid, hi)
-    return hi
+        lo, hi = (lo, mid) if answers(mid) else (mid, hi)
+    return int(np.floor(margin * hi)) + 1
 
 
 def clear_of(iv: MaxInterval, levels) -> bool:
