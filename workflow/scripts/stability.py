@@ -10,6 +10,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
+
+
+def _cell(theta_o_deg, phi_o_deg) -> str:
+    """A lobe cell as "θ_o°, φ_o°" (rounded to degrees; "–" when the lobe was empty)."""
+    if theta_o_deg is None or pd.isna(theta_o_deg):
+        return "–"
+    return f"{theta_o_deg:.0f}°, {phi_o_deg:.0f}°"
+
+
 rows = []
 for key, half_path, final_path in zip(sm.params.entries, sm.input.half, sm.input.final):
     half, final = wfcommon.read_json(half_path), wfcommon.read_json(final_path)
@@ -24,6 +33,11 @@ for key, half_path, final_path in zip(sm.params.entries, sm.input.half, sm.input
         row.update({f"{q}_half": h["value"], f"{q}_half_low": h["low"], f"{q}_half_high": h["high"],
                     f"{q}": f["value"], f"{q}_low": f["low"], f"{q}_high": f["high"], f"{q}_status": f["status"] or "budget",
                     f"{q}_moved": moved,
+                    # where the maximum sits: a different cell in the half often means a cell at the lobe
+                    # threshold that only one of the two masks takes in (docs/statistics.md, section 5)
+                    f"{q}_half_argmax_theta_o_deg": h["argmax_theta_o_deg"], f"{q}_half_argmax_phi_o_deg": h["argmax_phi_o_deg"],
+                    f"{q}_argmax_theta_o_deg": f["argmax_theta_o_deg"], f"{q}_argmax_phi_o_deg": f["argmax_phi_o_deg"],
+                    f"{q}_half_n_cells": lobe_h["n_cells"], f"{q}_n_cells": lobe_f["n_cells"],
                     # "less than its interval": the half-photon value lies inside the final interval
                     f"{q}_within": bool(f["low"] <= h["value"] <= f["high"])})
     rows.append(row)
@@ -34,11 +48,17 @@ lines = ["# Doubling the photons", "",
          f"{len(same)} entries: their max ADM from the first half of the batches (half the photons) lies inside "
          f"the final 95 % interval in {int(same.adm_within.sum())} of them "
          f"({int(same[same.adm_status == 'resolved'].adm_within.sum())} of {int((same.adm_status == 'resolved').sum())} resolved).",
-         "", "| entry | photons half → all | max ADM half [95 %] | max ADM all [95 %] | status | inside |", "|---|---|---|---|---|---|"]
+         "", "Argmax: the cell (θ_o, φ_o) of the maximum and the lobe's cell count, half → all. The interval is conditional "
+         "on the lobe mask, which is chosen from the same noisy f_pol: a cell near the threshold that one mask takes in "
+         "and the other does not can carry the maximum (docs/statistics.md, section 5).",
+         "", "| entry | photons half → all | max ADM half [95 %] | max ADM all [95 %] | status | inside | argmax half → all | lobe cells |",
+         "|---|---|---|---|---|---|---|---|"]
 for _, r in df.iterrows():
     lines.append(f"| {r.entry} | {r.photons_half:.3g} → {r.photons:.3g} | {100 * r.adm_half:.2f} [{100 * r.adm_half_low:.2f}, "
                  f"{100 * r.adm_half_high:.2f}] | {100 * r.adm:.2f} [{100 * r.adm_low:.2f}, {100 * r.adm_high:.2f}] "
-                 f"| {r.adm_status} | {'yes' if r.adm_within else '**no**'} |")
+                 f"| {r.adm_status} | {'yes' if r.adm_within else '**no**'} "
+                 f"| {_cell(r.adm_half_argmax_theta_o_deg, r.adm_half_argmax_phi_o_deg)} → "
+                 f"{_cell(r.adm_argmax_theta_o_deg, r.adm_argmax_phi_o_deg)} | {r.adm_half_n_cells} → {r.adm_n_cells} |")
 wfcommon.write_text_atomic(sm.output.md, "\n".join(lines) + "\n")
 with open(sm.log[0], "w") as log:
     print(lines[2], file=log)
