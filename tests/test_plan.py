@@ -74,8 +74,8 @@ def test_lower_sensor_leaves_the_upper_one_unchanged():
 
 
 @pytest.mark.slow
-# the default campaign resolves max ADM of sim01 and sim16 at 60 deg well above 1 % (8.9 % and
-# 3.6 %, reports/summary_by_angle.csv); sim02 there is bounded below it (0.27 %, upper end 0.89 %)
+# the default campaign resolves max ADM of sim01 and sim16 at 60 deg well above 1 % (8.8 % and
+# 3.3 %, reports/summary_by_angle.csv); sim02 there is bounded below it (0.36 %, upper end 0.67 %)
 @pytest.mark.parametrize("name,theta", [("sim01", 60.0), ("sim16", 60.0)])
 def test_pilot_never_skips_polarisation_where_it_matters(name, theta):
     sc = load_scene(Path(__file__).parent.parent / "configs" / "scenes" / f"{name}.yaml")
