@@ -12,20 +12,14 @@ import wfcommon  # noqa: E402
 sm = snakemake  # noqa: F821  (injected by Snakemake)
 
 
-def _cell(theta_o_deg, phi_o_deg) -> str:
-    """A lobe cell as "θ_o°, φ_o°" (rounded to degrees; "–" when the lobe was empty)."""
-    if theta_o_deg is None or pd.isna(theta_o_deg):
-        return "–"
-    return f"{theta_o_deg:.0f}°, {phi_o_deg:.0f}°"
-
-
 rows = []
 for key, half_path, final_path in zip(sm.params.entries, sm.input.half, sm.input.final):
     half, final = wfcommon.read_json(half_path), wfcommon.read_json(final_path)
-    row = {"entry": key, "photons_half": half["photons"], "photons": final["photons"]}
+    lobe_h = half["grids"]["polar"]["lobes"][f"{half['headline']['fraction']:g}"]
+    lobe_f = final["grids"]["polar"]["lobes"][f"{final['headline']['fraction']:g}"]
+    row = {"entry": key, "photons_half": half["photons"], "photons": final["photons"],
+           "lobe_cells_half": lobe_h["n_cells"], "lobe_cells": lobe_f["n_cells"]}
     for q in ("adm", "mdm"):
-        lobe_h = half["grids"]["polar"]["lobes"][f"{half['headline']['fraction']:g}"]
-        lobe_f = final["grids"]["polar"]["lobes"][f"{final['headline']['fraction']:g}"]
         if q not in lobe_f:
             continue
         h, f = lobe_h[q], lobe_f[q]
@@ -37,7 +31,6 @@ for key, half_path, final_path in zip(sm.params.entries, sm.input.half, sm.input
                     # threshold that only one of the two masks takes in (docs/statistics.md, section 5)
                     f"{q}_half_argmax_theta_o_deg": h["argmax_theta_o_deg"], f"{q}_half_argmax_phi_o_deg": h["argmax_phi_o_deg"],
                     f"{q}_argmax_theta_o_deg": f["argmax_theta_o_deg"], f"{q}_argmax_phi_o_deg": f["argmax_phi_o_deg"],
-                    f"{q}_half_n_cells": lobe_h["n_cells"], f"{q}_n_cells": lobe_f["n_cells"],
                     # "less than its interval": the half-photon value lies inside the final interval
                     f"{q}_within": bool(f["low"] <= h["value"] <= f["high"])})
     rows.append(row)
@@ -57,8 +50,9 @@ for _, r in df.iterrows():
     lines.append(f"| {r.entry} | {r.photons_half:.3g} → {r.photons:.3g} | {100 * r.adm_half:.2f} [{100 * r.adm_half_low:.2f}, "
                  f"{100 * r.adm_half_high:.2f}] | {100 * r.adm:.2f} [{100 * r.adm_low:.2f}, {100 * r.adm_high:.2f}] "
                  f"| {r.adm_status} | {'yes' if r.adm_within else '**no**'} "
-                 f"| {_cell(r.adm_half_argmax_theta_o_deg, r.adm_half_argmax_phi_o_deg)} → "
-                 f"{_cell(r.adm_argmax_theta_o_deg, r.adm_argmax_phi_o_deg)} | {r.adm_half_n_cells} → {r.adm_n_cells} |")
+                 f"| {wfcommon.cell_label(r.adm_half_argmax_theta_o_deg, r.adm_half_argmax_phi_o_deg)} → "
+                 f"{wfcommon.cell_label(r.adm_argmax_theta_o_deg, r.adm_argmax_phi_o_deg)} "
+                 f"| {r.lobe_cells_half} → {r.lobe_cells} |")
 wfcommon.write_text_atomic(sm.output.md, "\n".join(lines) + "\n")
 with open(sm.log[0], "w") as log:
     print(lines[2], file=log)

@@ -319,7 +319,7 @@ def markdown(angle_df, verdict_df, trend_df, counts, preset, headline, threshold
         paper = f"{pct(r.paper_adm)} / {pct(r.paper_mdm)}" if np.isfinite(r.paper_adm) else ""
         L.append(f"| {r.scene} | {r.theta_deg:g} | {ivs(r.max_adm, r.adm_low, r.adm_high)} | {r.adm_status} "
                  f"| {ivs(r.max_mdm, r.mdm_low, r.mdm_high)} | {r.mdm_status} | {r.photons:.3g} | {r.cpu_s:.0f} | {r.rounds} "
-                 f"| {r.argmax_theta_o:.0f}°, {r.argmax_phi_o:.0f}° | {paper} |")
+                 f"| {wfcommon.cell_label(r.argmax_theta_o, r.argmax_phi_o)} | {paper} |")
     grids = [c[len("adm_"):-len("_status")] for c in angle_df.columns if c.startswith("adm_") and c.endswith("_status")
              and c != "adm_status" and not c.startswith("adm_status")]
     if grids:

@@ -56,6 +56,13 @@ def deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
+def cell_label(theta_o_deg, phi_o_deg) -> str:
+    """An analysis cell as "θ_o°, φ_o°" in whole degrees; "–" without one (an empty lobe)."""
+    if theta_o_deg is None or math.isnan(theta_o_deg):
+        return "–"
+    return f"{theta_o_deg:.0f}°, {phi_o_deg:.0f}°"
+
+
 def read_json(path) -> dict:
     import json
 
