@@ -1,5 +1,6 @@
 """Doubling the photons (rule stability): the headline max ADM of every entry from the first half
-of its batches and from all of them, and whether the value moved by less than its interval."""
+of its batches and from all of them, whether the value moved by less than its interval, and where
+the maximum sits (its cell and the lobe's cell count) in both."""
 
 import sys
 from pathlib import Path
@@ -10,8 +11,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
-
-
 rows = []
 for key, half_path, final_path in zip(sm.params.entries, sm.input.half, sm.input.final):
     half, final = wfcommon.read_json(half_path), wfcommon.read_json(final_path)
