@@ -9,10 +9,19 @@ its simultaneous interval (:mod:`simcore.analysis.answer`, docs/statistics.md). 
 added, as predicted from the ``1/sqrt(N)`` scaling of the interval, until the interval clears
 the tolerance or the fast model's photon cap is reached (:func:`model_bound`):
 
-* the interval's upper end below TOL: polarisation is skipped, decided by the fast model on
-  that upper end;
-* its lower end above TOL: polarisation is kept, decided by the fast model on that lower end;
-* the interval straddles TOL: the brute-force pilot decides (:func:`pilot_difference`).
+* the interval's upper end times the model-discrepancy margin ``D`` below TOL: polarisation is
+  skipped, decided by the fast model on that upper end;
+* its lower end above TOL: polarisation is kept, decided by the fast model on that lower end (a
+  wrong keep costs time, never accuracy, so it needs no margin);
+* otherwise (the interval straddles TOL, or its upper end lies within the factor ``D`` below it):
+  the brute-force pilot decides (:func:`pilot_difference`).
+
+The fast model describes the same roughness statistics as the heightfield, not the same surface,
+so its interval bounds the fast model, not the heightfield.  ``D`` (:attr:`FastPilot.discrepancy`)
+is the largest ratio of the heightfield tracer's value to the fast model's upper interval end seen
+on *other* scenes (:func:`discrepancy_margins`): the campaign measures it by leaving each
+simulation out in turn (rule ``fast_margin``, ``{outdir}/smith/fast_margin.md``), so that no
+scene's skip rests on a margin fitted to that scene.
 
 The brute-force pilot traces the scene's heightfields with the paired estimator in two
 independent halves (seeds derived from the run's seed), rebins the hemisphere to a coarse
@@ -54,6 +63,12 @@ NOISE_MULTIPLIER = 2.0
 FAST_MODEL = "smith"
 #: the model of the brute-force pilot (and of ``simcore run`` by default)
 BRUTE_FORCE_MODEL = "heightfield"
+#: the model-discrepancy margin of ``simcore run --tolerance`` (:attr:`FastPilot.discrepancy`):
+#: the largest ratio of the heightfield's max ADM (MDM) to the fast model's 95 % upper end over the
+#: 64 campaign entries, 1.60 (sim01 at 65 deg, ``global`` in ``reports/fast_margin.md``, from
+#: ``reports/smith_compare.csv``), rounded up.  The campaign's own planner decisions use the
+#: held-out margins of that table instead.
+MODEL_DISCREPANCY = 1.7
 
 
 @dataclass(frozen=True)
@@ -66,12 +81,51 @@ class FastPilot:
     targets: Targets = field(default_factory=Targets)  #: confidence of the interval, margin on predicted photons
     cells: CellSpec = field(default_factory=CellSpec)  #: the analysis cells of the lobe maximum
     fraction: float = HEADLINE  #: the lobe: cells with ``f_pol >=`` this fraction of the peak
+    #: the model-discrepancy margin: the fast model skips only when ``discrepancy x`` its upper end
+    #: is below the tolerance (``inf``: it never skips, the brute force decides every skip)
+    discrepancy: float = MODEL_DISCREPANCY
 
     def validate(self):
         if not 8 <= int(self.photons) <= int(self.max_photons):
             raise InputError("fast pilot photons", f"{self.photons!r} (cap {self.max_photons!r})", "8..max_photons")
         if not 0 < self.fraction < 1:
             raise InputError("fast pilot fraction", f"{self.fraction!r}", "(0, 1)")
+        if not float(self.discrepancy) >= 1.0:
+            raise InputError("fast pilot discrepancy", f"{self.discrepancy!r}", "[1, inf]")
+
+
+def discrepancy_margins(groups, brute, fast_high) -> dict:
+    """The model-discrepancy margin of the fast model, measured on held-out groups.
+
+    ``groups`` (e.g. the simulation of each campaign entry), ``brute`` (the heightfield tracer's
+    value of the headline quantity) and ``fast_high`` (the fast model's upper interval end on the
+    same entry) are equal-length sequences.  An entry's ratio is ``brute / fast_high``: how far the
+    heightfield lies above what the fast model bounds (``inf`` where the fast model's upper end is
+    0 and the heightfield is not; entries with a non-finite value are left out).  Returns
+    ``{"global": D, "held_out": {group: D_g}, "ratios": [...]}``: ``D`` is the largest ratio over
+    every entry, ``D_g`` the largest over the entries of the *other* groups, both at least 1 (the
+    fast model's own interval already covers its noise); ``inf`` where no entry measures it (then
+    the fast model never decides a skip).
+    """
+    groups = [str(g) for g in groups]
+    brute = np.asarray(brute, float)
+    high = np.asarray(fast_high, float)
+    if not (len(groups) == brute.size == high.size):
+        raise InputError("discrepancy entries", f"{len(groups)}, {brute.size}, {high.size}", "equal lengths")
+    ok = np.isfinite(brute) & np.isfinite(high) & (high >= 0) & (brute >= 0)
+    ratio = np.full(brute.size, np.nan)
+    positive, zero = ok & (high > 0), ok & (high == 0)
+    ratio[positive] = brute[positive] / high[positive]
+    ratio[zero] = np.where(brute[zero] > 0, np.inf, 1.0)  # the fast model bounds 0, the heightfield is not
+
+    def largest(mask):
+        r = ratio[mask & ok]
+        return float(max(1.0, r.max())) if r.size else float("inf")
+
+    g = np.asarray(groups)
+    return {"global": largest(np.ones(len(groups), bool)),
+            "held_out": {name: largest(g != name) for name in dict.fromkeys(groups)},
+            "ratios": [None if np.isnan(r) else float(r) for r in ratio]}
 
 
 def pilot_photons(photons: int) -> int:
@@ -201,10 +255,11 @@ def pilot_difference(scene, opts, photons: int):
 
 
 # ----------------------------------------------------------------------------- the decision
-def fast_verdict(bound: dict, tolerance: float) -> str | None:
-    """``"skip polarisation"`` when the fast model's upper end is below ``tolerance``, ``"keep
-    polarisation"`` when its lower end is above it, None when the interval straddles it."""
-    if np.isfinite(bound["high"]) and bound["high"] < tolerance:
+def fast_verdict(bound: dict, tolerance: float, discrepancy: float = 1.0) -> str | None:
+    """``"skip polarisation"`` when the fast model's upper end times ``discrepancy`` is below
+    ``tolerance``, ``"keep polarisation"`` when its lower end is above it, None otherwise (the
+    brute force decides)."""
+    if np.isfinite(bound["high"]) and bound["high"] * float(discrepancy) < tolerance:
         return "skip polarisation"
     if np.isfinite(bound["low"]) and bound["low"] > tolerance:
         return "keep polarisation"
@@ -229,25 +284,30 @@ def apply_pilot(scene, plan: Plan, opts, fast: FastPilot | None = None, brute_ph
     fast.validate()
     tol = float(opts.tolerance)
     pilot_scene = replace(scene, polarisation="both")
-    record = {"evaluated": True, "tolerance": tol}
+    record = {"evaluated": True, "tolerance": tol, "discrepancy": float(fast.discrepancy)}
     decision = None
     try:
+        # photons until the interval clears both tol / D (a skip) and tol (a keep), or the cap
+        levels = [tol / float(fast.discrepancy), tol] if np.isfinite(fast.discrepancy) else [tol]
         bound = model_bound(pilot_scene, opts.theta_deg, model=fast.model, photons=fast.photons,
-                            max_photons=fast.max_photons, levels=[tol], targets=fast.targets, cells=fast.cells,
+                            max_photons=fast.max_photons, levels=sorted(set(levels)), targets=fast.targets, cells=fast.cells,
                             fraction=fast.fraction, seed=opts.seed, workers=opts.workers,
                             max_interactions=opts.max_interactions)
         bound.pop("energy")
         record["fast"] = bound
-        decision = fast_verdict(bound, tol)
+        decision = fast_verdict(bound, tol, fast.discrepancy)
     except InputError as exc:
         record["fast"] = {"model": fast.model, "error": str(exc)}
     if decision is not None:
         end = "high" if decision == "skip polarisation" else "low"
-        record.update(decided_by=fast.model, decision=decision, upper_bound=bound["high"],
+        # the bound on the heightfield's difference: the fast model's end, times the margin for a skip
+        upper = bound["high"] * (float(fast.discrepancy) if end == "high" else 1.0)
+        record.update(decided_by=fast.model, decision=decision, upper_bound=upper,
                       bound={"quantity": bound["quantity"], "end": end, "value": bound[end]})
         reason = (f"{fast.model} model ({bound['photons']} photons): max {bound['quantity'].upper()} over the "
                   f"{100 * fast.fraction:g} % lobe {bound['value']:.4f}, {100 * bound['confidence']:g} % interval "
-                  f"[{bound['low']:.4f}, {bound['high']:.4f}], upper end < tolerance {tol:g}; "
+                  f"[{bound['low']:.4f}, {bound['high']:.4f}], upper end x model discrepancy {fast.discrepancy:.3g} "
+                  f"< tolerance {tol:g}; "
                   f"the non-polarised result stands in")
     else:
         result = pilot_difference(pilot_scene, opts, int(brute_photons or pilot_photons(opts.photons)))

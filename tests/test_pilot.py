@@ -9,7 +9,9 @@ import pytest
 
 from simcore.analysis.intervals import UNREACHABLE_PHOTONS, MaxInterval, clear_of, photons_to_clear
 from simcore.engine import RunOptions
-from simcore.pilot import BRUTE_FORCE_MODEL, FAST_MODEL, FastPilot, apply_pilot, model_bound
+from simcore.errors import InputError
+from simcore.pilot import (BRUTE_FORCE_MODEL, FAST_MODEL, FastPilot, apply_pilot, discrepancy_margins, fast_verdict,
+                           model_bound)
 from simcore.plan import make_plan
 from simcore.scene import scene_from_dict
 
@@ -40,7 +42,10 @@ def test_clearly_below_the_fast_model_skips_polarisation():
     assert p["fast"]["runs"] == 1  # far from the tolerance: one run decides
     assert not plan.polarised and plan.nonpol
     skip = [s for s in plan.skipped if s.effect == "polarised transport"][0]
-    assert not skip.exact and skip.error_bound == pytest.approx(p["fast"]["high"])
+    # the skip's bound on the heightfield is the fast model's upper end times the model discrepancy
+    assert p["discrepancy"] == FastPilot().discrepancy > 1
+    assert not skip.exact and skip.error_bound == pytest.approx(p["fast"]["high"] * p["discrepancy"])
+    assert skip.error_bound < 0.01
     assert FAST_MODEL in skip.reason
 
 
@@ -92,3 +97,36 @@ def test_clear_of_and_photons_to_clear():
     assert photons_to_clear(iv, 1000, [0.02]) == UNREACHABLE_PHOTONS  # the level is the value
     assert photons_to_clear(MaxInterval(0.02, 0.0, np.inf, 0, 1, 3.0), 1000, [0.01]) == UNREACHABLE_PHOTONS
     assert not clear_of(MaxInterval(np.nan, np.nan, np.nan, -1, 0, np.nan), [0.01])
+
+
+def test_the_model_discrepancy_margin_sends_a_near_skip_to_the_brute_force():
+    bound = {"low": 0.002, "high": 0.008}
+    assert fast_verdict(bound, 0.01) == "skip polarisation"
+    assert fast_verdict(bound, 0.01, discrepancy=1.2) == "skip polarisation"  # 0.0096 < 0.01
+    assert fast_verdict(bound, 0.01, discrepancy=1.3) is None  # 0.0104: the brute force decides
+    assert fast_verdict(bound, 0.001, discrepancy=1.3) == "keep polarisation"  # a keep needs no margin
+    assert fast_verdict(bound, 0.01, discrepancy=np.inf) is None
+    # on a scene the fast model would skip, an infinite margin leaves every skip to the brute force
+    plan = decide(FLAT, 0.01, 10.0, FastPilot(photons=FAST_PHOTONS, max_photons=FAST_PHOTONS, discrepancy=np.inf),
+                  brute_photons=20_000)
+    p = plan.pilot
+    assert p["fast"]["high"] < 0.01 and p["discrepancy"] == np.inf
+    assert p["decided_by"] == BRUTE_FORCE_MODEL and p["brute_force"]["photons"] == 20_000
+    with pytest.raises(InputError, match="discrepancy"):
+        FastPilot(discrepancy=0.9).validate()
+
+
+def test_discrepancy_margins_are_measured_on_the_other_groups():
+    groups = ["a", "a", "b", "c", "c"]
+    brute = [0.02, 0.010, 0.030, 0.004, 0.0]
+    high = [0.01, 0.020, 0.020, 0.0, 0.0]  # ratios 2, 0.5, 1.5, inf (the fast model bounds 0), 1 (both 0)
+    m = discrepancy_margins(groups, brute, high)
+    assert m["ratios"] == [2.0, 0.5, 1.5, np.inf, 1.0]
+    assert m["global"] == np.inf
+    assert m["held_out"] == {"a": np.inf, "b": np.inf, "c": 2.0}  # c's own infinite ratio is held out
+    m = discrepancy_margins(["a", "b"], [0.001, 0.002], [0.01, 0.01])
+    assert m["global"] == 1.0 and m["held_out"] == {"a": 1.0, "b": 1.0}  # never below 1
+    m = discrepancy_margins(["a", "b"], [np.nan, 0.03], [0.01, 0.01])
+    assert m["ratios"][0] is None and m["held_out"] == {"a": 3.0, "b": np.inf}  # b: no other entry measures it
+    with pytest.raises(InputError):
+        discrepancy_margins(["a"], [0.1, 0.2], [0.1, 0.2])

@@ -1,5 +1,5 @@
-# Preset `default`: the whole campaign (about 51 min on 2 cores) and every comparison after it (about
-# 49 min more, about 100 min in all; workflow/README.md, "Measured").
+# Preset `default`: the whole campaign and every comparison after it (the measured wall times of a run:
+# reports/provenance.json, written by scripts/campaign.sh).
 # Select another with `snakemake --config preset=smoke`; override any value with --config.
 # Budget: sims 1-16 x 4 angles, each entry answered to the targets below in rounds of chunks of
 # 1 048 576 photons (32 batches each, event choice mixed with 1/2): 1 chunk in round 1, then what
@@ -9,7 +9,7 @@
 # reported beside). Heitz: 4 chunks x 5e4 = 2e5 photons per entry (binomial SE <= sqrt(0.25/2e5)
 # = 0.0011 < 0.002) at two mesh resolutions.
 preset: default
-description: every entry answered to its accuracy target or its photon cap, Heitz comparison with SE < 0.002 (campaign part about 51 min, all about 100 min on 2 cores)
+description: the whole campaign, every entry answered to its accuracy target or its photon cap, with every validation and study after it
 outdir: results
 simulate:
   photons_per_chunk: 1048576   # one simulate job: 32 independent batches of chunk_photons
@@ -147,3 +147,11 @@ resources:
   mem_mb_per_mvertex: 700
 render:
   exposure_percentile: 99.5
+pbrdf:                # the measured_polarized tables of target pbrdf (docs/pbrdf.md)
+  photons: 1000000      # per incidence angle, 8 batches
+  incidence_angles: 10  # at 4.5, 13.5, ..., 85.5 degrees
+  grid: [61, 46, 90]    # phi_d, theta_d, theta_h nodes: 80.8 MB tables
+  seed: 1
+  nonpol: false         # true: also each simulation's non-polarised table
+  mem_mb: 2500
+  runtime_min: 60

@@ -140,3 +140,11 @@ resources:
   mem_mb_per_mvertex: 700
 render:
   exposure_percentile: 99.5
+pbrdf:                # the measured_polarized tables of target pbrdf (docs/pbrdf.md)
+  photons: 1000000      # per incidence angle, 8 batches
+  incidence_angles: 10  # at 4.5, 13.5, ..., 85.5 degrees
+  grid: [61, 46, 90]    # phi_d, theta_d, theta_h nodes: 80.8 MB tables
+  seed: 1
+  nonpol: false         # true: also each simulation's non-polarised table
+  mem_mb: 2500
+  runtime_min: 60

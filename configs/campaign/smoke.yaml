@@ -1,7 +1,7 @@
-# Preset `smoke`: checks the plumbing end to end in a few minutes (numbers are NOT results:
+# Preset `smoke`: checks the plumbing end to end (numbers are NOT results:
 # coarse meshes that under-resolve the roughness, tiny photon counts).
 preset: smoke
-description: plumbing check - every rule and all 64 entries in 2 allocation rounds, tiny photon counts, coarse meshes
+description: plumbing check - every rule and every entry, tiny photon counts and coarse meshes (numbers are not results)
 outdir: results/smoke
 simulate:
   photons_per_chunk: 16384   # one simulate job: 8 independent batches of chunk_photons
@@ -138,3 +138,11 @@ resources:
   mem_mb_per_mvertex: 700
 render:
   exposure_percentile: 99.5
+pbrdf:                # the measured_polarized tables of target pbrdf (docs/pbrdf.md); numbers are not results
+  photons: 16384        # per incidence angle
+  incidence_angles: 4
+  grid: [21, 16, 24]    # phi_d, theta_d, theta_h nodes: 2.6 MB tables
+  seed: 1
+  nonpol: false
+  mem_mb: 500
+  runtime_min: 10

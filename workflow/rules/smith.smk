@@ -1,4 +1,4 @@
-# The fast model beside the brute force (issue 16): the position-free polarised Smith layered
+# The fast model beside the brute force: the position-free polarised Smith layered
 # model (`simcore run --model smith`) on every campaign entry, compared with the campaign's
 # heightfield results (target smith_compare), and the decision map of where polarisation
 # matters (target decision_map).
@@ -47,11 +47,11 @@ rule smith_compare:
         merged=lambda wc: [f"{merged_dir('campaign', s, t)}/summary.json" for s, t in campaign_pairs()],
     output:
         csv=report(f"{OUT}/smith/smith_compare.csv", caption="../report/smith_compare.rst",
-                   category="5. Fast model", subcategory="brute force vs fast model", labels={"table": "every entry"}),
+                   category="7. Fast model", subcategory="brute force vs fast model", labels={"table": "every entry"}),
         md=f"{OUT}/smith/smith_compare.md",
         json=f"{OUT}/smith/smith_compare.json",
         figure=report(f"{OUT}/smith/smith_compare.png", caption="../report/smith_scatter.rst",
-                      category="5. Fast model", subcategory="brute force vs fast model", labels={"table": "figure: scatter"}),
+                      category="7. Fast model", subcategory="brute force vs fast model", labels={"table": "figure: scatter"}),
     params:
         entries=lambda wc: [entry_key(s, t) for s, t in campaign_pairs()],
         bootstrap=SMITH["bootstrap"],
@@ -66,6 +66,25 @@ rule smith_compare:
         f"{OUT}/logs/smith_compare.log",
     script:
         "../scripts/smith_compare.py"
+
+
+rule fast_margin:
+    """The fast model's model-discrepancy margin, each simulation's measured on the other
+    simulations' entries (the planner's fast-model skips use it)."""
+    localrule: True
+    input:
+        compare=f"{OUT}/smith/smith_compare.csv",
+    output:
+        json=f"{OUT}/smith/fast_margin.json",
+        md=f"{OUT}/smith/fast_margin.md",
+    params:
+        tolerances=config["accuracy"]["tolerances"],
+    conda:
+        "../envs/simcore.yaml"
+    log:
+        f"{OUT}/logs/fast_margin.log",
+    script:
+        "../scripts/fast_margin.py"
 
 
 rule decision_slice:
@@ -104,9 +123,9 @@ rule decision_map:
         scenes=sorted(str(p.relative_to(workflow.basedir)) for p in wfcommon.SCENE_DIR.glob("sim*.yaml")),
     output:
         figure=report(f"{OUT}/decision_map/decision_map.png", caption="../report/decision_map.rst",
-                      category="5. Fast model", subcategory="decision map", labels={"table": "figure: map"}),
+                      category="7. Fast model", subcategory="decision map", labels={"table": "figure: map"}),
         csv=report(f"{OUT}/decision_map/decision_map.csv", caption="../report/decision_map_table.rst",
-                   category="5. Fast model", subcategory="decision map", labels={"table": "every cell"}),
+                   category="7. Fast model", subcategory="decision map", labels={"table": "every cell"}),
         md=f"{OUT}/decision_map/decision_map.md",
     params:
         settings=DMAP,

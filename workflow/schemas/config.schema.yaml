@@ -4,7 +4,7 @@ description: >
   any --config values). Validated at workflow start by snakemake.utils.validate.
 type: object
 additionalProperties: false
-required: [preset, outdir, simulate, mesh, sensor, campaign, analysis, targets, scatmech, ellipsometry, accuracy, smith, decision_map, realisation, heitz, resources, render]
+required: [preset, outdir, simulate, mesh, sensor, campaign, analysis, targets, scatmech, ellipsometry, accuracy, smith, decision_map, realisation, heitz, resources, render, pbrdf]
 properties:
   preset:
     type: string
@@ -626,3 +626,40 @@ properties:
         maximum: 100
         default: 99.5
         description: percentile of the polarised image's luminance that maps to white
+  pbrdf:
+    type: object
+    additionalProperties: false
+    required: [photons, incidence_angles, grid, seed, nonpol, mem_mb, runtime_min]
+    description: the Mitsuba 3 measured_polarized tables of target pbrdf (workflow/rules/pbrdf.smk; simcore pbrdf, docs/pbrdf.md)
+    properties:
+      photons:
+        type: integer
+        minimum: 8
+        maximum: 10000000000
+        description: photons per incidence angle of a table (simcore pbrdf --photons), in 8 independent batches
+      incidence_angles:
+        type: integer
+        minimum: 4
+        maximum: 90
+        description: incidence angles a table is filled from, at (j + 1/2) 90/K degrees (simcore pbrdf --incidence-angles)
+      grid:
+        type: array
+        items: {type: integer, minimum: 3}
+        minItems: 3
+        maxItems: 3
+        description: table nodes [n_phi_d (odd), n_theta_d, n_theta_h] (simcore pbrdf --grid); n_phi_d x n_theta_d x n_theta_h <= 312500 keeps a table under 100 MB
+      seed:
+        type: integer
+        minimum: 0
+        description: seed of the tables; a table's own seed is derived from it and the scene's name
+      nonpol:
+        type: boolean
+        description: also write each simulation's non-polarised table ({scene}_nonpol.pbsdf, the same photon paths with polarisation ignored; simcore pbrdf --nonpol-out)
+      mem_mb:
+        type: integer
+        minimum: 0
+        description: memory of a table job beyond its simulation's (the resampling's arrays)
+      runtime_min:
+        type: number
+        exclusiveMinimum: 0
+        description: runtime request of a table job, minutes

@@ -1,6 +1,8 @@
 """The planner's decisions for every campaign scene at every campaign angle and tolerance
 (rule planner_decisions): exact skips, which runs may skip polarisation, which model decided,
-and on what bound."""
+and on what bound; beside each, the campaign's brute-force interval of the same quantity (max ADM,
+MDM for conductors) and whether a skip is contradicted by it (``wrong_skip``: the campaign's lower
+end lies above the tolerance)."""
 
 import sys
 from pathlib import Path
@@ -11,6 +13,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
+campaign = pd.read_csv(sm.input.campaign)
+campaign = {(f"sim{int(r.sim):02d}", float(r.theta_deg)): r for r in campaign.itertuples()}
 rows = []
 for path in sm.input.decisions:
     record = wfcommon.read_json(path)
@@ -29,11 +33,25 @@ for path in sm.input.decisions:
             "fast_error": fast.get("error"),
             "brute_max_dm": brute.get("max_dm"), "brute_noise_floor": brute.get("noise_floor"),
             "brute_photons": brute.get("photons"), "brute_wall_s": brute.get("wall_s"), "wall_s": d["wall_s"],
+            "discrepancy": p.get("discrepancy"),
         })
+        row, c = rows[-1], campaign.get((record["scene"], float(d["theta_deg"])))
+        q = row["fast_quantity"] or ("mdm" if c is not None and isinstance(c.mdm_status, str) else "adm")
+        if c is not None:
+            name = "max_mdm" if q == "mdm" else "max_adm"
+            row.update(campaign_quantity=q, campaign_value=getattr(c, name), campaign_low=getattr(c, f"{q}_low"),
+                       campaign_high=getattr(c, f"{q}_high"), campaign_status=getattr(c, f"{q}_status"))
+        row["wrong_skip"] = bool(row["decision"] == "skip polarisation" and c is not None
+                                 and row["campaign_low"] > row["tolerance"])
 df = pd.DataFrame(rows)
 df.to_csv(sm.output.csv, index=False)
 counts = (df.groupby(["tolerance", "decided_by", "decision"], dropna=False).size().rename("runs").reset_index()
           if len(df) else df)
-text = ("Decisions per tolerance, deciding model and outcome:\n\n" + counts.to_markdown(index=False) + "\n\n"
+wrong = df[df["wrong_skip"]] if len(df) else df
+verdict = (f"Skips contradicted by the campaign's brute force (its 95 % lower end above the tolerance): "
+           f"**{len(wrong)}** of {int((df['decision'] == 'skip polarisation').sum()) if len(df) else 0} skips"
+           + ("" if not len(wrong) else ": " + ", ".join(f"{r.scene} at {r.theta_deg:g} deg, tolerance {r.tolerance:g}"
+                                                        for r in wrong.itertuples())) + ".\n\n")
+text = (verdict + "Decisions per tolerance, deciding model and outcome:\n\n" + counts.to_markdown(index=False) + "\n\n"
         + df.drop(columns=["layers", "exact_skips"]).to_markdown(index=False, floatfmt=".4g") + "\n")
 wfcommon.write_text_atomic(sm.output.md, text)

@@ -1,6 +1,8 @@
 """The planner's decisions for one campaign scene (rule planner_scene): at every campaign angle and
 every tolerance, the plan of `simcore run --tolerance TOL` - the fast model first, the
-brute-force pilot only where its interval straddles the tolerance (simcore.pilot.apply_pilot)."""
+brute-force pilot only where it does not decide (simcore.pilot.apply_pilot).  The fast model's
+model-discrepancy margin is this simulation's held-out one (rule fast_margin: measured on the
+other simulations' entries)."""
 
 import json
 import sys
@@ -18,9 +20,10 @@ from simcore.scene import load_scene  # noqa: E402
 sm = snakemake  # noqa: F821  (injected by Snakemake)
 acc = sm.params.settings
 targets, cells = wfcommon.campaign_answer_settings(sm.params.targets, sm.params.cells)
-fast = FastPilot(photons=int(acc["fast_photons"]), max_photons=int(acc["fast_max_photons"]), targets=targets,
-                 cells=cells, fraction=float(sm.params.headline))
 scene = load_scene(sm.input.scene)
+discrepancy = float(wfcommon.read_json(sm.input.margin)["held_out"].get(scene.name, float("inf")))
+fast = FastPilot(photons=int(acc["fast_photons"]), max_photons=int(acc["fast_max_photons"]), targets=targets,
+                 cells=cells, fraction=float(sm.params.headline), discrepancy=discrepancy)
 decisions = []
 with open(sm.log[0], "w") as log:
     for theta in sm.params.thetas_deg:

@@ -132,7 +132,7 @@ with open(sm.log[0], "w") as log:
     outside = df[~(df["energy_max_abs_diff"] <= ENERGY_AGREEMENT)]
     energy_note = (f"Energy splits differ by more than {ENERGY_AGREEMENT:g} in {len(outside)} entries: "
                    + ", ".join(f"{e} ({d:.3f})" for e, d in zip(outside["entry"], outside["energy_max_abs_diff"]))
-                   + ". docs/smith_model.md section 5 traces the difference (scripts/smith_energy_gap.py).\n\n"
+                   + ". docs/smith_model.md section 5 traces the difference (studies/smith_energy_gap.py).\n\n"
                    if len(outside) else "")
     text = (f"Spearman rank correlation of max ADM over {n} entries: {rho:.3f} "
             f"(bootstrap 95 %: [{lo:.3f}, {hi:.3f}])\n\n" + energy_note + json.dumps(summary, indent=1) + "\n\n"
