@@ -1,62 +1,56 @@
 #!/usr/bin/env bash
 # Set up (if needed) and run the whole campaign on its default preset into the report:
-# reports/report.html (Snakemake's HTML report), reports/*.md|csv (the tables) and
-# reports/provenance.json (commit, preset, wall times, date, cores).
-# The campaign part (simulations 1-16 through to the summary, target `campaign_summary`) runs
-# first and is timed on its own; then everything else of the default target.
+# reports/report.html (Snakemake's HTML report), reports/*.md|csv|png (the tables and figures) and
+# reports/provenance.json (scripts/provenance.py: commit, preset, wall and CPU time per part, cores,
+# CPU model, the heightfield cache's state, date).  Extra arguments go to every snakemake call,
+# e.g. `bash scripts/campaign.sh --config preset=smoke outdir=results/smoke`.
+#
+# The default target runs in parts, each timed on its own under scripts/snakemake_cpu.py (which also
+# splits Snakemake's own CPU from its jobs'):
+#   campaign     simulations 1-16 through to the summary and stability  (target campaign_summary)
+#   fast_model   the fast model beside the brute force, its margin, the planner, the decision map
+#   validations  Heitz, SCATMECH, the ellipsometer, the accuracy-time study, the surface realisations
+#   figures      the rest of the default target (the campaign's maps, lobes and renders)
+#   report       snakemake --report
+# A table that a part should have written and did not fails the run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 PY=${PYTHON:-python3}
 CORES=${CORES:-2}
+OUTDIR=$($PY scripts/provenance.py outdir "$@")
+parts=$(mktemp -d)
+trap 'rm -rf "$parts"' EXIT
+$PY scripts/provenance.py cache-state "$parts/cache-state"
 started=$(date -u +%Y-%m-%dT%H:%M:%SZ)
-t0=$(date +%s)
-# the campaign part runs under scripts/snakemake_cpu.py, which accounts for Snakemake's own CPU time
 mkdir -p reports
-# configs/local: the local profile (its job rate window keeps Snakemake's own CPU share small)
-$PY scripts/snakemake_cpu.py reports/snakemake_cpu.json campaign_summary --profile configs/local --cores "$CORES" "$@"
-t1=$(date +%s)
-$PY -m snakemake --profile configs/local --cores "$CORES" "$@"
-t2=$(date +%s)
-mkdir -p reports
-$PY -m snakemake --profile configs/local --cores "$CORES" --report reports/report.html "$@"
-OUTDIR=$($PY - "$@" <<'PYEOF'
-import sys, yaml
-preset, outdir = "default", None
-args = sys.argv[1:]
-for i, a in enumerate(args):
-    for tok in args[i + 1:] if a == "--config" else []:
-        if tok.startswith("-"):
-            break
-        key, _, val = tok.partition("=")
-        if key == "preset":
-            preset = val
-        if key == "outdir":
-            outdir = val
-print(outdir or yaml.safe_load(open(f"configs/campaign/{preset}.yaml"))["outdir"])
-PYEOF
-)
-for table in "$OUTDIR"/summary/summary.md "$OUTDIR"/summary/summary_by_angle.csv "$OUTDIR"/summary/verdict.csv \
-             "$OUTDIR"/summary/status_counts.json "$OUTDIR"/summary/stability.md "$OUTDIR"/heitz/heitz_comparison.md "$OUTDIR"/scatmech/scatmech_comparison.md \
-             "$OUTDIR"/accuracy/accuracy_summary.md "$OUTDIR"/accuracy/planner_decisions.md "$OUTDIR"/accuracy/planner_decisions.csv \
-             "$OUTDIR"/accuracy/skip_savings.md "$OUTDIR"/accuracy/realisation.md \
-             "$OUTDIR"/smith/smith_compare.md "$OUTDIR"/smith/smith_compare.csv "$OUTDIR"/smith/smith_compare.png \
-             "$OUTDIR"/decision_map/decision_map.md "$OUTDIR"/decision_map/decision_map.csv "$OUTDIR"/decision_map/decision_map.png; do
-  if [ -f "$table" ]; then cp "$table" reports/; fi
+part() {  # part NAME [TARGETS...]: one snakemake call, its time and CPU into $parts/NAME.json
+  local name=$1
+  shift
+  echo "campaign.sh: part $name" >&2
+  $PY scripts/snakemake_cpu.py "$parts/$name.json" "$@" --profile configs/local --cores "$CORES" "${ARGS[@]}"
+}
+ARGS=("$@")
+printf '%s\n' "$@" > "$parts/args"
+part campaign campaign_summary
+part fast_model smith_compare fast_margin planner_decisions decision_map
+part validations heitz scatmech ellipsometry accuracy realisation_table
+part figures
+part report --report reports/report.html
+cp "$parts/campaign.json" reports/snakemake_cpu.json
+tables=(summary/summary.md summary/summary_by_angle.csv summary/verdict.csv summary/status_counts.json
+        summary/stability.md summary/summary.png summary/threshold_dependence.png summary/cost.png
+        heitz/heitz_comparison.md scatmech/scatmech_comparison.md
+        accuracy/accuracy_summary.md accuracy/planner_decisions.md accuracy/planner_decisions.csv
+        accuracy/skip_savings.md accuracy/realisation.md
+        smith/smith_compare.md smith/smith_compare.csv smith/smith_compare.png smith/fast_margin.md
+        decision_map/decision_map.md decision_map/decision_map.csv decision_map/decision_map.png)
+for table in "${tables[@]}"; do
+  if [ ! -f "$OUTDIR/$table" ]; then
+    echo "campaign.sh: error: $OUTDIR/$table was not written" >&2
+    exit 1
+  fi
 done
-for fig in summary.png threshold_dependence.png cost.png; do
-  if [ -f "$OUTDIR/summary/$fig" ]; then cp "$OUTDIR/summary/$fig" reports/; fi
-done
-$PY - "$started" "$((t1 - t0))" "$((t2 - t0))" "$CORES" "$OUTDIR" "$*" <<'PYEOF'
-import json, os, subprocess, sys
-started, campaign_s, all_s, cores, outdir, args = sys.argv[1:7]
-commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip())
-cfg = json.load(open(os.path.join(outdir, "summary", "status_counts.json"))) if os.path.exists(os.path.join(outdir, "summary", "status_counts.json")) else None
-prov = {"commit": commit, "uncommitted_changes": dirty, "snakemake_args": args or "(default preset)", "outdir": outdir,
-        "started_utc": started, "wall_s": {"campaign_summary": int(campaign_s), "default_target": int(all_s)},
-        "cores": int(cores), "machine_cores": os.cpu_count(), "status_counts": cfg,
-        "campaign_cpu": json.load(open("reports/snakemake_cpu.json"))}
-json.dump(prov, open("reports/provenance.json", "w"), indent=1)
-print(json.dumps(prov, indent=1))
-PYEOF
+for table in "${tables[@]}"; do cp "$OUTDIR/$table" reports/; done
+$PY scripts/provenance.py write reports/provenance.json --parts "$parts" --cache "$parts/cache-state" \
+  --started "$started" --args-file "$parts/args" --outdir "$OUTDIR" --cores "$CORES" --tables "${tables[@]##*/}"

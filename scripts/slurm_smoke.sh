@@ -2,9 +2,11 @@
 # The cluster path end to end: the smoke campaign through a real SLURM (scripts/slurm_local.sh),
 # submitted by `snakemake --executor slurm` with the project's cluster profile configs/slurm plus
 # only the local partition name; then the report; then the identity check against a local
-# `--cores 2` run of the same commit and preset (scripts/compare_merged.py: every merged
-# summary.json field and EXR channel, exactly). Exits 0 only if all of that holds; stops the
-# local SLURM again if this script started it.
+# `--cores 2` run of the same commit and preset (scripts/compare_merged.py, exactly: every merged
+# summary.json field with the ray-cast counts, EXR channel and npz array; the summary tables and
+# status_counts.json; the interval estimates and allocation rounds; only measured times,
+# versions and host names left out). Exits 0 only if all of that holds; stops the local SLURM
+# again if this script started it.
 #
 #   bash scripts/slurm_smoke.sh                          # both runs from scratch
 #   bash scripts/slurm_smoke.sh --reference results/ci-smoke
@@ -24,6 +26,10 @@ case "${1:-}" in
     REFERENCE=$2
     MAKE_REFERENCE=0
     [ -d "$REFERENCE/merged" ] || { echo "slurm_smoke: --reference $REFERENCE: no merged results there" >&2; exit 2; }
+    # compare_merged.py also needs its summary tables and estimates: say so before the SLURM run
+    for d in summary estimates; do
+      [ -d "$REFERENCE/$d" ] || { echo "slurm_smoke: --reference $REFERENCE: no $d/ there" >&2; exit 2; }
+    done
     ;;
   *) echo "slurm_smoke: usage: bash scripts/slurm_smoke.sh [--reference LOCAL_OUTDIR]" >&2; exit 2 ;;
 esac
