@@ -95,7 +95,10 @@ class CScene:
 
     def __init__(self, meshes, flags=RTC_SCENE_FLAG_ROBUST, quality=None):
         lib = self._lib = library()
-        self.device = lib.rtcNewDevice(None)
+        # the device configuration, e.g. "isa=sse4.2" to pin Embree's code path (docs/conventions.md,
+        # "Reproducibility"); unset: Embree picks the widest instruction set the host has
+        config = os.environ.get("SIMCORE_EMBREE_CONFIG", "").strip()
+        self.device = lib.rtcNewDevice(config.encode() if config else None)
         if not self.device:
             raise EmbreeError("rtcNewDevice failed (no device)")
         self.scene = lib.rtcNewScene(self.device)

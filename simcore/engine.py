@@ -345,9 +345,14 @@ def check_counters(counters: dict):
         raise RuntimeError(f"photon accounting broken: {ended} ended of {counters['launched']} launched ({counters})")
 
 
-def package_versions() -> dict:
+#: the packages whose versions a run records: each can change its numbers (numba and llvmlite
+#: compile the tracer's kernel; embreex ships the Embree library)
+RECORDED_PACKAGES = ("numpy", "numba", "llvmlite", "embreex", "trimesh", "openexr", "refractiveindex")
+
+
+def package_versions(names=RECORDED_PACKAGES) -> dict:
     out = {"python": platform.python_version()}
-    for name in ("numpy", "embreex", "trimesh", "openexr", "refractiveindex"):
+    for name in names:
         try:
             out[name] = version(name)
         except PackageNotFoundError:
