@@ -5,7 +5,10 @@ The two tracer comparisons (11 runs of 2e5 photons, 1 worker) are marked ``slow`
 idle 2-core machine, 25 s under the usual shared load; ``-m "not slow"`` skips them.
 """
 
+import csv
+import functools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +18,7 @@ from simcore.materials import MIRROR_ETA
 from simcore.reference import microfacet as mf
 
 SILVER = 0.5 + 2.1j  # silver at 400 nm (the paper's SCATMECH case)
+REFERENCE_DATA = Path(__file__).resolve().parents[1] / "reference_data"
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -175,14 +179,71 @@ def test_hard_cases_finite():
 
 
 # ----------------------------------------------------------------------------- albedo
-def test_mirror_albedo_heitz_value():
-    """Beckmann-Smith single scattering of a mirror at alpha = 1, theta = 1 rad is 0.746
-    (height-correlated); Heitz's table entry Rs = 0.785 (reference_data/heitz_energy_tables.csv) exceeds it."""
-    hc = mf.directional_albedo(math.degrees(1.0), MIRROR_ETA, 1.0)
-    sep = mf.directional_albedo(math.degrees(1.0), MIRROR_ETA, 1.0, g2="separable")
-    print(f"\nmirror alpha=1 theta=1rad single-scattering albedo: height-correlated {hc:.5f}, separable {sep:.5f}")
-    assert abs(hc - 0.746) < 5e-4
-    assert abs(sep - 0.7375) < 5e-4  # the separable G2 gives 0.738, not 0.746
+def _albedo_by_adaptive_quadrature(theta, alpha, g2):
+    """Single-scattering albedo of an isotropic Beckmann mirror, written out from the published
+    closed forms and integrated over facet normals by scipy's adaptive quadrature (independent of
+    simcore.reference.microfacet and of its slope-space rule): ``integral D(h) G2(wi, wo) (wi.h) /
+    cos(theta) dw_h`` with ``wo = 2 (wi.h) h - wi`` (the mirror's F = 1).  D: Beckmann (Walter et al.
+    2007, eq. 25); Lambda(a) = (erf(a) - 1)/2 + exp(-a^2)/(2 a sqrt(pi)), a = cot(t)/alpha (Heitz
+    2014, eq. 72); G2 = 1/(1 + Li + Lo) (height-correlated, Heitz 2014 eq. 99) or 1/((1 + Li)(1 + Lo))."""
+    from scipy import integrate
+
+    st, ct = math.sin(theta), math.cos(theta)
+
+    def lam(c):
+        if c >= 1.0:
+            return 0.0
+        a = c / (alpha * math.sqrt(1.0 - c * c))
+        return 0.5 * (math.erf(a) - 1.0) + math.exp(-a * a) / (2.0 * a * math.sqrt(math.pi))
+
+    li = lam(ct)
+
+    def integrand(phi, th):
+        sh, ch = math.sin(th), math.cos(th)
+        c = st * sh * math.cos(phi) + ct * ch  # wi . h
+        wo_z = 2.0 * c * ch - ct
+        if c <= 0.0 or wo_z <= 0.0:
+            return 0.0
+        d = math.exp(-((sh / ch) ** 2) / alpha**2) / (math.pi * alpha**2 * ch**4)
+        lo = lam(wo_z)
+        g = 1.0 / (1.0 + li + lo) if g2 == "height_correlated" else 1.0 / ((1.0 + li) * (1.0 + lo))
+        return d * g * c / ct * sh
+
+    # symmetric in the facet azimuth: twice the half range
+    value, err = integrate.dblquad(integrand, 0.0, 0.5 * math.pi, 0.0, math.pi, epsabs=1e-9, epsrel=1e-9)
+    return 2.0 * value, 2.0 * err
+
+
+@pytest.mark.parametrize("alpha,theta", [(1.0, 1.0), (0.5, 1.5)])
+def test_mirror_albedo_against_independent_quadrature(alpha, theta):
+    """The slope-space albedo (both G2) equals an adaptive quadrature of the closed forms; at
+    alpha = 1, theta = 1 rad: 0.7457 height-correlated, 0.7375 separable (printed with ``-s``)."""
+    for g2 in ("height_correlated", "separable"):
+        ref, err = _albedo_by_adaptive_quadrature(theta, alpha, g2)
+        ours = mf.directional_albedo(math.degrees(theta), MIRROR_ETA, alpha, g2=g2)
+        print(f"\nmirror alpha={alpha} theta={theta}rad single-scattering albedo, {g2}: {ours:.6f}"
+              f" (adaptive quadrature {ref:.6f})")
+        # 1e-5: the default rule's accuracy (test_albedo_quadrature_converges)
+        assert abs(ours - ref) < 1e-5 + err, (g2, ours, ref, err)
+
+
+def _heitz_random_walk_rows():
+    with open(REFERENCE_DATA / "heitz2016_random_walk.csv") as f:
+        return [r for r in csv.DictReader(f) if r["order"] == "1"]
+
+
+@pytest.mark.parametrize("row", _heitz_random_walk_rows(),
+                         ids=lambda r: f"{r['material']}-a{r['alpha']}-t{r['theta_deg']}")
+def test_albedo_matches_heitz_released_random_walk(row):
+    """Single scattering (order 1) of Heitz et al.'s released Smith random walk (10^7 walks a row)
+    is the height-correlated model's albedo: reflected, and for the dielectric transmitted."""
+    alpha, theta = float(row["alpha"]), float(row["theta_deg"])
+    eta = MIRROR_ETA if row["material"] == "conductor_f1" else float(row["eta"])
+    kinds = [("reflect", "R")] + ([("transmit", "T")] if row["material"] == "dielectric" else [])
+    for kind, key in kinds:
+        ours = mf.directional_albedo(theta, eta, alpha, kind=kind)
+        ref, se = float(row[key]), float(row[key + "_se"])
+        assert abs(ours - ref) < 4.0 * se + 1e-5, (kind, ours, ref, se)
 
 
 @pytest.mark.parametrize("alpha", [0.05, 0.1, 0.5, 1.0, 1.5, (0.1, 1.0)])
@@ -246,15 +307,39 @@ def test_albedo_bounds():
 ALBEDO_CASES = [(a, t) for a in (0.1, 0.3, 0.5) for t in (0.5, 1.0)]
 ROUGH_CASES = [(a, t) for a in (0.75, 1.0) for t in (0.5, 1.0)]
 PHOTONS = 200_000
-#: The tracer's single-scattering albedo on a finite Gaussian heightfield is not exactly Smith's:
-#: tracer - Smith, 2e5 photons (photon standard error 0.0002-0.0011), mesh seeds 7 / 8 / 9:
-#:   alpha 0.3, 0.5 rad: +0.0007 / +0.0016 / +0.0024;  alpha 0.5, 1 rad: +0.0023 / +0.0054 / +0.0060;
-#:   alpha 1.0, 1 rad:   +0.0195 / +0.0308 / +0.0354   (the default mesh seed is 7).
-#: A Gaussian heightfield is not exactly a Smith surface: the difference is a model-regime bias that
-#: grows with roughness and incidence angle, not photon noise.  Each regime's budget covers the
-#: largest difference over the three meshes; four photon standard errors come on top.
-REGIME_BIAS = {"alpha <= 0.5": 0.006, "alpha >= 0.75": 0.036}
 PHOTON_SE_FACTOR = 4.0
+#: The tracer's single-scattering albedo on a finite Gaussian heightfield is not exactly Smith's: a
+#: heightfield is not a Smith microsurface, and the difference (a model bias, not photon noise)
+#: grows with roughness.  Its budget comes from published heightfield simulations of the same
+#: mirror, reference_data/heitz_energy_tables.csv (Wang et al. 2017, Tables 1-2).  Both of its
+#: columns are heightfield values, not Smith-model ones: ``paper`` is Wang et al.'s heightfield
+#: tracer, ``heitz`` is quoted from Heitz et al. 2016, who validate their Smith BSDFs against
+#: "raytracing simulations of explicit random Beckmann surfaces"; at alpha = 1, theta = 1 rad the two
+#: give Rs = 0.795 and 0.785 against Smith's 0.746, which Heitz et al.'s released random walk does
+#: reproduce (test_albedo_matches_heitz_released_random_walk).  Budget of a case: the larger
+#: |Rs - Smith's single-scattering albedo| of the two columns at the case's theta and the next
+#: tabulated alpha >= the case's (the gap grows with alpha, checked in
+#: ``_published_heightfield_gap``: 0.0005, 0.0103, 0.0328, 0.0477 at 0.5 rad and 0.0032, 0.0103,
+#: 0.0261, 0.0493 at 1 rad for alpha = 0.25, 0.5, 0.75, 1), plus half the tables' last digit; four
+#: photon standard errors on top.  For scale, this tracer's own tracer - Smith at 2e5 photons on
+#: mesh seeds 7 (the default) / 8 / 9: alpha 0.3, 0.5 rad: +0.0007 / +0.0016 / +0.0024; alpha 0.5,
+#: 1 rad: +0.0023 / +0.0054 / +0.0060; alpha 1.0, 1 rad: +0.0195 / +0.0308 / +0.0354.
+TABLE_HALF_DIGIT = 5e-4
+
+
+@functools.lru_cache(maxsize=None)
+def _published_heightfield_gap(alpha, theta):
+    """The model-bias budget of a mirror of roughness ``alpha`` at ``theta`` rad (see above)."""
+    with open(REFERENCE_DATA / "heitz_energy_tables.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["surface"] == "mirror" and r["quantity"] == "Rs"
+                and "/" not in r["alpha"] and math.isclose(float(r["theta_rad"]), theta)]
+    gap = {}
+    for r in rows:
+        smith = mf.directional_albedo(math.degrees(theta), MIRROR_ETA, float(r["alpha"]))
+        gap[float(r["alpha"])] = max(abs(float(r[column]) - smith) for column in ("heitz", "paper"))
+    alphas = sorted(gap)
+    assert len(alphas) >= 2 and [gap[a] for a in alphas] == sorted(gap.values()), gap  # grows with alpha
+    return gap[min(a for a in alphas if a >= alpha)] + TABLE_HALF_DIGIT
 
 
 def _run_mirror(alpha, theta_rad, photons=PHOTONS, seed=1):
@@ -289,15 +374,14 @@ def albedo_table():
 
 
 def _albedo_tolerance(w):
-    regime = "alpha <= 0.5" if w["alpha"] <= 0.5 else "alpha >= 0.75"
-    return PHOTON_SE_FACTOR * w["se"] + REGIME_BIAS[regime]
+    return PHOTON_SE_FACTOR * w["se"] + _published_heightfield_gap(w["alpha"], w["theta"])
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cases", [ALBEDO_CASES, ROUGH_CASES], ids=["alpha<=0.5", "alpha>=0.75"])
 def test_tracer_single_scattering_albedo(albedo_table, cases):
     """R_single of a mirror against the Smith single-scattering albedo: four photon standard
-    errors plus the regime's model bias budget (``REGIME_BIAS``)."""
+    errors plus the published heightfield-vs-Smith gap (``_published_heightfield_gap``)."""
     rows = [w for w in albedo_table if (w["alpha"], w["theta"]) in cases]
     assert len(rows) == len(cases)
     for w in rows:

@@ -232,10 +232,19 @@ def test_smith_shadow_w_is_per_axis_slope(alpha):
         bare = sc.facet_mueller_brdf(SILVER, alpha, ti, to, po, WL, shadowed=False)
         expected = smith_scatmech(ti, alpha) * smith_scatmech(to, alpha)
         np.testing.assert_allclose(shadowed, expected * bare, rtol=1e-9, atol=1e-15)
-    # the extra numerator 1 - erfc(a)/2 relative to the microfacet G1 = 1/(1 + Lambda)
+    # against the microfacet G1 = 1/(1 + Lambda) (simcore.reference.microfacet) SCATMECH's S carries
+    # the extra numerator 1 - erfc(a)/2, a = cot(t)/alpha (0.797 at 80 deg for alpha = 0.3)
     from math import erfc
 
-    assert 1 - 0.5 * erfc(1 / np.tan(np.radians(80)) / 0.3) == pytest.approx(0.797, abs=1e-3)
+    from simcore.reference.microfacet import exit_directions, smith_lambda_beckmann
+
+    for t in (40.0, 70.0, 85.0):
+        g1 = 1.0 / (1.0 + smith_lambda_beckmann(exit_directions(t, 0.0), alpha))
+        extra = 1.0 - 0.5 * erfc(1.0 / np.tan(np.radians(t)) / alpha)
+        assert smith_scatmech(t, alpha) == pytest.approx(extra * g1, rel=1e-12)
+        shadowed = sc.facet_mueller_brdf(SILVER, alpha, t, t, 0.0, WL, shadowed=True, shadow="smith")[0, 0]
+        bare = sc.facet_mueller_brdf(SILVER, alpha, t, t, 0.0, WL, shadowed=False)[0, 0]
+        assert shadowed / bare == pytest.approx((extra * g1) ** 2, rel=1e-9)
 
 
 # ----------------------------------------------------------------------------- (c) silver case
@@ -257,10 +266,14 @@ def test_silver_400nm_alpha03_theta40():
     np.testing.assert_allclose(Mm[..., 0, 0], m00, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(Mm[..., 1, 0], M[..., 1, 0], rtol=1e-9, atol=1e-14)
     np.testing.assert_allclose(Mm[..., 2, 0], -M[..., 2, 0], rtol=1e-9, atol=1e-14)
-    # pinned values at the specular direction (unshadowed = F(40) D(0) / (4 cos^2 40))
+    # the specular direction against the closed form: unshadowed = F(40) D(0) / (4 cos^2 40), D(0) =
+    # 1/(pi alpha^2); m10/m00 = (|r_s|^2 - |r_p|^2)/(|r_s|^2 + |r_p|^2) (1.056029 and 0.097092)
     spec = sc.facet_mueller_brdf(SILVER, 0.3, 40.0, 40.0, 0.0, WL, shadowed=False)
-    assert spec[0, 0] == pytest.approx(1.0560293, rel=1e-6)
-    assert spec[1, 0] / spec[0, 0] == pytest.approx(0.0970915, rel=1e-5)  # partially s-polarised
+    rs, rp = fresnel_np(np.cos(np.radians(40.0)), SILVER)
+    f_unpol = 0.5 * (abs(rs) ** 2 + abs(rp) ** 2)
+    assert spec[0, 0] == pytest.approx(f_unpol / (np.pi * 0.3**2) / (4 * np.cos(np.radians(40.0)) ** 2), rel=1e-9)
+    s_pol = (abs(rs) ** 2 - abs(rp) ** 2) / (abs(rs) ** 2 + abs(rp) ** 2)
+    assert spec[1, 0] / spec[0, 0] == pytest.approx(s_pol, rel=1e-9) and s_pol > 0  # partially s-polarised
     spec_sh = sc.facet_mueller_brdf(SILVER, 0.3, 40.0, 40.0, 0.0, WL, shadowed=True)
     assert spec_sh[0, 0] == pytest.approx(spec[0, 0] * smith_scatmech(40.0, 0.3) ** 2, rel=1e-9)
 

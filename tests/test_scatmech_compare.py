@@ -1,5 +1,11 @@
-"""simcore.analysis.scatmech_compare: the lobe metrics, their Monte Carlo errors, and the comparison."""
+"""simcore.analysis.scatmech_compare: the lobe metrics, their Monte Carlo errors, and the comparison.
 
+``test_expected_verdict_per_case`` runs the workflow's four cases on its 16 surface realisations at
+1e5 photons each (64 runs, about 25 s on an idle 2-core machine, 45 s under load); ``-s`` prints
+each case's metrics and intervals.
+"""
+
+import functools
 import importlib.util
 import json
 import math
@@ -161,15 +167,58 @@ needs_scatmech = pytest.mark.usefixtures("scatmech")
 SILVER_CASE = scm.ScatmechCase("silver400_t40", 0.5 + 2.1j, 0.3, 40.0, 400.0)
 
 
+@functools.lru_cache(maxsize=None)
+def _facet_albedo_by_quadrature(n, alpha, theta_deg, shadowed):
+    """Directional albedo of SCATMECH's facet model written out from its closed form
+    (docs/scatmech_conventions.md: ``m00 = F D/(4 cos ti cos to)``, Beckmann D, Born & Wolf Fresnel
+    amplitudes; shadowed: times ``S(ti) S(to)``, SCATMECH's Smith_Shadow_Function) and integrated
+    over facet normals by scipy's adaptive quadrature: independent of SCATMECH and of simcore.
+    Silver at 40 deg, alpha 0.3: 0.6951 unshadowed, 0.6777 shadowed."""
+    from scipy import integrate
+
+    theta = math.radians(theta_deg)
+    st, ct = math.sin(theta), math.cos(theta)
+
+    def fresnel(c):
+        cos_t = np.sqrt(1.0 - (1.0 - c * c) / n**2)
+        cos_t = -cos_t if cos_t.imag < 0 else cos_t
+        rs, rp = (c - n * cos_t) / (c + n * cos_t), (n * c - cos_t) / (n * c + cos_t)
+        return 0.5 * (abs(rs) ** 2 + abs(rp) ** 2)
+
+    def shadow(cz):
+        if cz >= 1.0:
+            return 1.0
+        a = cz / math.sqrt(1.0 - cz * cz) / alpha
+        lam = 0.5 * (math.exp(-a * a) / (a * math.sqrt(math.pi)) - math.erfc(a))
+        return (1.0 - 0.5 * math.erfc(a)) / (1.0 + lam)
+
+    def integrand(phi, th):
+        sh, ch = math.sin(th), math.cos(th)
+        c = st * sh * math.cos(phi) + ct * ch  # cos of the local angle
+        wo_z = 2.0 * c * ch - ct
+        if c <= 0.0 or wo_z <= 0.0:
+            return 0.0
+        d = math.exp(-((sh / ch) ** 2) / alpha**2) / (math.pi * alpha**2 * ch**4)
+        g = shadow(ct) * shadow(wo_z) if shadowed else 1.0
+        return fresnel(c) * d * g * c / ct * sh  # dw_o = 4 cos(iota) dw_h
+
+    th_max = min(math.atan(6.5 * alpha), 0.5 * math.pi)  # D < 1e-18 of its peak beyond
+    value, _ = integrate.dblquad(integrand, 0.0, th_max, 0.0, math.pi, epsabs=1e-7, epsrel=1e-7)
+    return 2.0 * value  # symmetric in the facet azimuth
+
+
 @needs_scatmech
 def test_reference_image_albedo_and_frame():
     r = 48
     unsh = scm.reference_mueller_image(SILVER_CASE, r, n_sub=3, shadowed=False)
     sh = scm.reference_mueller_image(SILVER_CASE, r, n_sub=3)
     area = (2.0 / r) ** 2
-    # directional albedo (docs/scatmech_conventions.md): unshadowed 0.6951, Smith 0.6777
-    assert unsh[..., 0, 0].sum() * area == pytest.approx(0.6951, abs=0.004)
-    assert sh[..., 0, 0].sum() * area == pytest.approx(0.6777, abs=0.004)
+    # the directional albedos of the closed forms, to the pixel grid's resolution
+    c = SILVER_CASE
+    albedo_unshadowed, albedo_smith = (_facet_albedo_by_quadrature(c.n_complex, c.alpha, c.theta_deg, shadowed)
+                                       for shadowed in (False, True))
+    assert unsh[..., 0, 0].sum() * area == pytest.approx(albedo_unshadowed, abs=0.004)
+    assert sh[..., 0, 0].sum() * area == pytest.approx(albedo_smith, abs=0.004)
     # xyxy: s2 of unpolarised input is odd in y (positive where y > 0 for this case), s3 = 0
     s = sh[..., :, 0]
     top, bottom = s[: r // 2], s[r // 2:][::-1]
@@ -216,7 +265,7 @@ def test_compare_runs_end_to_end(tmp_path):
         assert np.isfinite(m[k]["value"])
     assert m["rms_s1"]["value"] < 0.03 and m["rms_s2"]["value"] < 0.03
     assert m["rms_s3"]["value"] == pytest.approx(0.0, abs=1e-12)  # single scattering: no s3
-    assert set(res["pass"]) == set(scm.TOLERANCES)
+    assert set(res["pass"]) == set(scm.TOLERANCES)  # keys only; the verdicts: test_expected_verdict_per_case
     assert res["s3"]["single"]["max_abs_s3_over_s0"] == pytest.approx(0.0, abs=1e-12)
     assert res["shadowing"][-1]["band"] == "all"
     assert res["shadowing_reference"].startswith("own mesh")
@@ -242,10 +291,157 @@ def test_compare_runs_end_to_end(tmp_path):
 
 @needs_scatmech
 def test_mesh_unshadowed_image_albedo():
-    """The unshadowed image of an actual mesh integrates to SCATMECH's unshadowed albedo (0.6951)
-    up to the realisation's facet statistics (a few per mille)."""
+    """The unshadowed image of an actual mesh integrates to the facet model's unshadowed albedo
+    (0.6951) up to the realisation's facet statistics (a few per mille)."""
     img = scm.mesh_unshadowed_image(_scene(1), SILVER_CASE, 32, n_azimuth=8)
-    assert img.sum() * (2.0 / 32) ** 2 == pytest.approx(0.6951, abs=0.01)
+    c = SILVER_CASE
+    albedo = _facet_albedo_by_quadrature(c.n_complex, c.alpha, c.theta_deg, False)
+    assert img.sum() * (2.0 / 32) ** 2 == pytest.approx(albedo, abs=0.01)
+
+
+# ----------------------------------------------------------------------------- the verdicts
+#: The workflow's comparison (configs/campaign/default.yaml, section ``scatmech``): its four cases,
+#: its surface realisations (mesh.seed = 1..meshes, as workflow/rules/scatmech.smk sets them), its
+#: sensor, analysis grid and lobe, at a fifth of its photons per run (one photon seed per mesh).
+VERDICT_PHOTONS = 100_000
+#: A verdict counts as decided when the metric lies more than Z of the comparison's standard errors
+#: (``se``: the scatter between surface realisations) beyond the limit: failed when
+#: ``debiased - Z se`` (the comparison's noise-floor-corrected value) exceeds it, passed when
+#: ``value + Z se`` (the raw value, which noise only raises) stays below.  Z = 4 with some 25
+#: such comparisons in this test keeps the chance that any of them flips by noise below 1e-3.
+Z = 4.0
+#: The expected verdict of the s0 limit (``rel_l2_s0 <= 0.05``) per case, against SCATMECH's
+#: ``Shadowed_Facet_BRDF_Model`` (Smith shadow function) and against SCATMECH's facet Mueller
+#: matrices times the height-correlated Beckmann-Smith G2.  "pass"/"fail": decided by the run (Z);
+#: "pass side"/"fail side": expected, but too close to the limit to be decided at these counts, so
+#: only the run's interval is asserted: it must not decide the opposite verdict.
+#:
+#: Where the expectation comes from.  A tracer that realised the height-correlated Smith model
+#: exactly would score against SCATMECH's Smith function the two references' own difference over
+#: the lobe (``_reference_gap``, no Monte Carlo): 0.045 (silver), 0.42 (aluminium: at 80 deg
+#: SCATMECH's extra factor 1 - erfc(cot t/alpha)/2 = 0.80 darkens the whole lobe), 0.044 (gold),
+#: 0.061 (dielectric); against facet x G2 the difference is 0 by construction.  These are the
+#: sides of the undecided cases.  The heightfield realises Smith's masking away from grazing
+#: (reports/scatmech_comparison.md, shadowing table: within 1 % for theta_o < 70 deg), hence
+#: "pass" against facet x G2 for silver, gold and the dielectric (10-12 SE below the limit on the
+#: workflow's meshes at these counts; value + 4 SE stays below it on each of four disjoint sets of
+#: 16 meshes, too).  Aluminium at 80 deg is where the heightfield's masking departs from Smith's
+#: (same table: 0.935 vs 0.880 for theta_o < 30 deg, 0.704 vs 0.762 at 75-80 deg): against facet x
+#: G2 it scores 0.053 +- 0.007 on the workflow's meshes (the campaign's "FAIL", 0.5 SE from the
+#: limit) and 0.028-0.037 on three other sets of 16 meshes: not decided.  Against the Smith
+#: function only aluminium is decided (0.37 +- 0.013); silver, gold and the dielectric lie within
+#: 0.005-0.011 of the limit, where the heightfield's own departure from the Smith model (the facet
+#: x G2 column, 0.01-0.02) is as large as the margin: the campaign's FAIL/pass/FAIL for them
+#: (0.0566 +- 0.0033, 0.0460 +- 0.0026, 0.0674 +- 0.0037) are 2, 1.5 and 4.7 SE from the limit,
+#: and over four disjoint sets of 16 meshes at these counts the values spread over 0.052-0.056,
+#: 0.044-0.049 and 0.055-0.070.
+EXPECTED_S0 = {
+    #  case                 vs SCATMECH Smith   vs SCATMECH facet x G2
+    "silver400_t40": ("pass side", "pass"),
+    "aluminium450_t80": ("fail", "pass side"),
+    "gold670_t60": ("pass side", "pass"),
+    "dielectric1.5_t56.3": ("fail side", "pass"),
+}
+#: RMS of s1/s0 and s2/s0: 0.0000-0.0023 with SE <= 1e-4 in every case (both references share
+#: SCATMECH's facet Mueller matrices), decided passes of the 0.03 limit.
+EXPECTED_RATIOS = "pass"
+
+
+def _verdict_settings():
+    import yaml
+
+    return yaml.safe_load((REPO / "configs" / "campaign" / "default.yaml").read_text())["scatmech"]
+
+
+@functools.lru_cache(maxsize=None)
+def _verdict_comparison(name):
+    """compare_runs of one workflow case: ``meshes`` realisations x VERDICT_PHOTONS photons."""
+    import yaml
+
+    from simcore.engine import RunOptions
+    from simcore.run import run_scene
+    from simcore.scene import scene_from_dict
+
+    cfg = _verdict_settings()
+    scene_name, theta = cfg["cases"][name]
+    raw = yaml.safe_load((REPO / "configs" / "scenes" / f"{scene_name}.yaml").read_text())
+    runs, scenes = [], []
+    for m in range(int(cfg["meshes"])):
+        scene = scene_from_dict(dict(raw, mesh={"seed": 1 + m}, sensor={"resolution": int(cfg["sensor"])}))
+        options = RunOptions(theta_deg=float(theta), photons=VERDICT_PHOTONS, seed=11 + m, workers=1)
+        runs.append(run_scene(scene, options))
+        scenes.append(scene)
+    case = scm.case_from_scene(scenes[0], float(theta), name=name)
+    return scm.compare_runs(case, runs, fraction=float(cfg["lobe_fraction"]), n_sub=int(cfg["n_sub"]),
+                            rebin=int(cfg["rebin"]))
+
+
+def _interval(metric):
+    """``(debiased - Z se, value + Z se)`` of one metric of compare_runs."""
+    v, f, se = metric["value"], metric["floor"], metric["se"]
+    return math.sqrt(max(v * v - f * f, 0.0)) - Z * se, v + Z * se
+
+
+def _reference_gap(result):
+    """The lobe metrics of the height-correlated Beckmann-Smith model against SCATMECH's Smith
+    model: what a tracer that realised the former exactly would score (no Monte Carlo)."""
+    im = result["_images"]
+    return scm.lobe_metrics(im["analytic"], im["scatmech"], im["mask"])
+
+
+def _assert_verdict(expected, metric, limit, label):
+    lo, hi = _interval(metric)
+    where = (f"{label}: {metric['value']:.4f} +- {metric['se']:.4f} (floor {metric['floor']:.4f}),"
+             f" interval [{lo:.4f}, {hi:.4f}], limit {limit}")
+    if expected == "pass":
+        assert hi < limit, where
+    elif expected == "fail":
+        assert lo > limit, where
+    elif expected == "pass side":
+        assert lo <= limit, where  # too close to call: the run must not decide a failure
+    elif expected == "fail side":
+        assert hi >= limit, where  # too close to call: the run must not decide a pass
+    else:
+        raise ValueError(expected)
+
+
+def test_verdict_settings_are_the_workflows_cases():
+    assert set(_verdict_settings()["cases"]) == set(EXPECTED_S0)
+
+
+@needs_scatmech
+@pytest.mark.parametrize("name", sorted(EXPECTED_S0))
+def test_expected_verdict_per_case(name):
+    """The verdict of every workflow case against both references (see ``EXPECTED_S0``)."""
+    limit = scm.TOLERANCES["rel_l2_s0"]
+    res = _verdict_comparison(name)
+    smith, g2 = res["single_vs_scatmech"], res["single_vs_scatmech_facet_x_g2hc"]
+    expect_smith, expect_g2 = EXPECTED_S0[name]
+    gap = _reference_gap(res)
+    (s_lo, s_hi), (g_lo, g_hi) = _interval(smith["rel_l2_s0"]), _interval(g2["rel_l2_s0"])
+    print(f"\n{name}, rel. L2 s0 over {smith['n_pixels']} cells: vs SCATMECH Smith {smith['rel_l2_s0']['value']:.4f}"
+          f" +- {smith['rel_l2_s0']['se']:.4f}, interval [{s_lo:.4f}, {s_hi:.4f}] (the references' own"
+          f" difference {gap['rel_l2_s0']:.4f}); vs facet x G2 {g2['rel_l2_s0']['value']:.4f}"
+          f" +- {g2['rel_l2_s0']['se']:.4f}, interval [{g_lo:.4f}, {g_hi:.4f}]")
+    # the references' own verdict, exact: the side of the undecided cases
+    assert (gap["rel_l2_s0"] <= limit) == expect_smith.startswith("pass"), gap
+    assert gap["rms_s1"] < scm.TOLERANCES["rms_s1"] and gap["rms_s2"] < scm.TOLERANCES["rms_s2"], gap
+    # the run's verdicts
+    _assert_verdict(expect_smith, smith["rel_l2_s0"], limit, f"{name} vs SCATMECH Smith")
+    _assert_verdict(expect_g2, g2["rel_l2_s0"], limit, f"{name} vs SCATMECH facet x G2")
+    for key in ("rms_s1", "rms_s2"):
+        for label, m in (("SCATMECH Smith", smith), ("SCATMECH facet x G2", g2)):
+            _assert_verdict(EXPECTED_RATIOS, m[key], scm.TOLERANCES[key], f"{name} {key} vs {label}")
+    # the comparison's own pass/fail agrees wherever the verdict is decided
+    row = scm.table_row(res)
+    assert res["pass"]["rms_s1"] and res["pass"]["rms_s2"]
+    if expect_smith in ("pass", "fail"):
+        assert res["pass"]["rel_l2_s0"] == (expect_smith == "pass") == res["passed"] == row["pass"]
+    if expect_g2 in ("pass", "fail"):
+        assert row["pass_vs_scatmech_facet_x_g2hc"] == (expect_g2 == "pass")
+    if expect_smith == "fail" and expect_g2 != "fail":
+        # the shadow function is what fails: the metric drops decidedly with the Smith G2
+        assert _interval(g2["rel_l2_s0"])[1] < _interval(smith["rel_l2_s0"])[0]
 
 
 def test_case_from_scene_rejects_what_scatmech_cannot_model():

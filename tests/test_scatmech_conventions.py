@@ -127,14 +127,21 @@ def test_relative_media_fresnel_mueller_matches_scatmech(n_below, n_above):
         assert np.all(np.abs(ref[theta > 42.0, 2, 3]) > 0.05)  # TIR: retardance, circular from linear
 
 
-def test_pinned_values_silver_40deg():
-    """docs/scatmech_conventions.md: silver at 40 deg, m23 = +Im(r_s r_p*) = +0.31126."""
-    m = mu.fresnel_mueller_matrix(mu.mueller_reflect(np.cos(np.radians(40.0)), SILVER))
-    assert m[0, 0] == pytest.approx(0.70087, abs=5e-5)
-    assert m[0, 1] == pytest.approx(0.06805, abs=5e-5)
-    assert m[2, 2] == pytest.approx(-0.62426, abs=5e-5)
-    assert m[2, 3] == pytest.approx(+0.31126, abs=5e-5)
-    assert m[3, 2] == pytest.approx(-0.31126, abs=5e-5)
+def test_silver_40deg_against_the_closed_form():
+    """Silver at 40 deg against the textbook amplitudes (Born & Wolf, exp(-i w t), Im cos_t >= 0):
+    m00 = A/2, m01 = B/2, m22 = C/2, m23 = -S/2 = +Im(r_s r_p*), m32 = -m23 with A = |r_s|^2 + |r_p|^2,
+    B = |r_s|^2 - |r_p|^2, C = 2 Re(r_s* r_p), S = 2 Im(r_s* r_p) (docs/scatmech_conventions.md:
+    0.70087, 0.06805, -0.62426, +0.31126)."""
+    c = np.cos(np.radians(40.0))
+    cos_t = np.sqrt(1 - (1 - c * c) / SILVER**2)
+    cos_t = -cos_t if cos_t.imag < 0 else cos_t
+    r_s, r_p = (c - SILVER * cos_t) / (c + SILVER * cos_t), (SILVER * c - cos_t) / (SILVER * c + cos_t)
+    a, b = abs(r_s) ** 2 + abs(r_p) ** 2, abs(r_s) ** 2 - abs(r_p) ** 2
+    cc, ss = 2 * np.real(np.conj(r_s) * r_p), 2 * np.imag(np.conj(r_s) * r_p)
+    m = mu.fresnel_mueller_matrix(mu.mueller_reflect(c, SILVER))
+    np.testing.assert_allclose([m[0, 0], m[0, 1], m[2, 2], m[2, 3], m[3, 2]], [a / 2, b / 2, cc / 2, -ss / 2, ss / 2],
+                               rtol=0, atol=1e-12)
+    assert m[2, 3] > 0 > m[2, 2]  # the sign of S
 
 
 def test_stokes_handedness_and_s2_sign():
@@ -270,7 +277,8 @@ def test_tracer_near_flat_facet_specular_mueller_matrix():
     np.testing.assert_allclose(single[0, 0], ref[0, 0], rtol=2e-3)
     np.testing.assert_allclose(single / single[0, 0], ref / ref[0, 0], atol=2e-3)
     out45 = single @ np.array([1.0, 0.0, 1.0, 0.0])
-    assert out45[3] / out45[0] == pytest.approx(-0.4441, abs=2e-3)
+    ref45 = ref @ np.array([1.0, 0.0, 1.0, 0.0])  # s3/s0 = -0.4441
+    assert out45[3] / out45[0] == pytest.approx(ref45[3] / ref45[0], abs=2e-3) and ref45[3] < 0
     assert out45[2] / out45[0] < 0  # silver at 40 deg: C = 2 Re(r_s r_p*) < 0
 
 

@@ -7,7 +7,7 @@ standard deviation over photons / sqrt(n); combined with the reference's own sta
 the reference quadrature is exact to < 1e-6.  ``Z = 4`` rather than 3: this file makes about 100
 such comparisons, and 4 standard errors keep the chance that any of them fails by chance below
 1 % (Bonferroni: 100 x 6.3e-5), where 3 would let one in ten runs fail.  At high photon counts
-every compared entry agrees within 3 standard errors (scripts/smith_validation.py).
+every compared entry agrees within 3 standard errors (studies/smith_validation.py).
 """
 
 import csv

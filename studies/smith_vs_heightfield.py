@@ -1,4 +1,7 @@
-"""Max ADM / MDM of the Smith walk beside the heightfield campaign's (prints a table; not a test).
+"""Does the Smith walk give the heightfield campaign's max ADM / MDM, entry by entry? (prints a table; not a test)
+
+    python studies/smith_vs_heightfield.py [--photons 1048576] [--table reports/summary_by_angle.csv]
+        [--sims sim01,sim07] [--heightfield-photons 0] [--csv OUT]
 
 For every entry of a campaign table (default: reports/summary_by_angle.csv, the heightfield
 model's answers), runs ``--model smith`` with the campaign's chunking (one worker, paired,
@@ -9,9 +12,6 @@ Smith run and, with ``--heightfield-photons N``, of a heightfield run of N photo
 photon-tracing wall time of each (the heightfield's over its campaign photons), and Spearman's
 rank correlation of the max ADM over the entries.  ``--photons`` must give at least 8 chunks
 (8 x 65536) for the batch intervals.
-
-    python scripts/smith_vs_heightfield.py [--photons 1048576] [--table reports/summary_by_angle.csv]
-        [--sims sim01,sim07] [--heightfield-photons 0] [--csv OUT]
 """
 
 from __future__ import annotations

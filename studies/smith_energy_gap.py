@@ -1,8 +1,11 @@
-"""Where the Smith walk and the heightfield tracer part on smooth coats over metal (prints a table; not a test).
+"""Why does the Smith walk reflect less than the heightfield tracer on smooth coats over metal? (prints a table; not a test)
+
+    nice -n 19 python studies/smith_energy_gap.py [--photons 1048576] [--scenes sim10:60,sim10:80,sim07:60,sim12:10]
+        [--experiments gap,slopes,resolution,mesh_seed,nint] [--gaps 0.25,3,10,30,100] [--seed 1] [--csv OUT]
 
 reports/smith_compare.csv finds the two models' energy within 0.01 on 59 of 64 entries; the
-rest are smooth (alpha = 0.1) ior-1.5 coats over metal, where the Smith walk's R_multi is
-~0.02 lower.  Each experiment below tests one candidate cause (docs/smith_model.md, section 5):
+rest are ior-1.5 coats over metal (sim07 and sim10 with smooth, alpha = 0.1, layers; sim12),
+where the Smith walk's R_multi is 0.011-0.025 lower.  Each experiment below tests one candidate cause (docs/smith_model.md, section 5):
 
 * ``gap``: the heightfield with the coat and the metal farther apart or closer
   (:class:`~simcore.surfaces.stack.LayerStack`'s ``gap``, default
@@ -22,9 +25,6 @@ draws from :func:`simcore.engine.chunk_rng`, as in the engine), polarised Stokes
 vectors only, all the scene's wavelengths, a small sensor (the energy split does not depend on
 it).  Energies are means over the wavelengths of the polarised S0; standard errors are over the
 chunks (independent batches).  CPU s is the process time of the run.
-
-    nice -n 19 python scripts/smith_energy_gap.py [--photons 1048576] [--scenes sim10:60,sim10:80,sim07:60,sim12:10]
-        [--experiments gap,slopes,resolution,mesh_seed,nint] [--gaps 0.25,3,10,30,100] [--seed 1] [--csv OUT]
 """
 
 from __future__ import annotations

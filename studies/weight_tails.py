@@ -1,4 +1,7 @@
-"""Photon weights in the lobe cells of campaign entries: how heavy is their tail? (prints a table; not a test)
+"""How heavy is the tail of the photon weights in the lobe cells of campaign entries? (prints a table; not a test)
+
+    nice -n 10 python studies/weight_tails.py [--entries sim03:50,sim04:50,sim15:10,sim07:60] [--photons 1048576]
+        [--event-mixture 0,0.5]
 
 The campaign's per-cell errors come from batches (docs/statistics.md, section 2); a cell whose
 sum is carried by a few photons of large weight has a wide, unstable interval.  This script
@@ -21,9 +24,6 @@ it prints:
   can grow with every event of a strongly polarised state;
 * ``nint (top1%)``: the median interaction count of the photons with the 1 % largest ``|d|``,
   beside that of all photons.
-
-    nice -n 10 python scripts/weight_tails.py [--entries sim03:50,sim04:50,sim15:10,sim07:60] [--photons 1048576]
-        [--event-mixture 0,0.5]
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
-"""What the defensive mixture of the event choice saves: errors per CPU-second with and without it
-(prints a table; not a test).
+"""How much work per error does the defensive mixture of the event choice save? (prints a table; not a test)
 
-The tracer reflects with probability ``p = (1 - beta) R + beta / 2`` (:mod:`simcore.tracer`;
+    nice -n 5 python studies/event_mixture_gain.py [--entries sim03:50,sim04:50,sim15:10,sim01:50,sim07:60]
+        [--betas 0,0.5] [--photons 1048576] [--batches 32] [--out /tmp/mixture]
+
+Errors per CPU-second with and without the mixture.  The tracer reflects with probability ``p = (1 - beta) R + beta / 2`` (:mod:`simcore.tracer`;
 ``beta = 0`` is ``p = R``).  For each entry and each ``beta`` this traces ``--photons`` photons as a
 campaign chunk does (the scene's meshes and sensor, both modes, ``--batches`` batches) and computes
 the headline statistic with its interval (:func:`simcore.analysis.answer.entry_answer`: max ADM over
@@ -12,9 +14,6 @@ the 5 % lobe of 5-degree polar cells, simultaneous 95 % interval).  It prints pe
   costs (lower is better; the interval's half-widths scale with ``se``);
 * ``gain``: that median at beta = 0 over its value at this beta (> 1: the mixture saves work),
   and the same for the ``h^2 x CPU-s`` of the interval.
-
-    nice -n 5 python scripts/event_mixture_gain.py [--entries sim03:50,sim04:50,sim15:10,sim01:50,sim07:60]
-        [--betas 0,0.5] [--photons 1048576] [--batches 32] [--out /tmp/mixture]
 """
 
 from __future__ import annotations
