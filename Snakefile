@@ -3,6 +3,7 @@
 #   snakemake --cores 2                        # preset `default`: campaign, validations, studies
 #   snakemake --cores 2 --config preset=smoke  # a few minutes
 #   snakemake --cores 2 heitz                  # only the Heitz comparison
+#   snakemake --cores 2 pbrdf                  # Mitsuba 3 tables of the simulations (not in `all`)
 #   snakemake --report report.html             # HTML report of the finished run
 #
 # The preset (configs/campaign/<preset>.yaml) is deep-merged with --config values and
@@ -26,6 +27,8 @@ include: "workflow/rules/ellipsometry.smk"
 include: "workflow/rules/accuracy.smk"
 include: "workflow/rules/smith_common.smk"
 include: "workflow/rules/smith.smk"
+include: "workflow/rules/pbrdf_common.smk"
+include: "workflow/rules/pbrdf.smk"
 
 
 report: "workflow/report/workflow.rst"

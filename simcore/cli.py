@@ -1,4 +1,4 @@
-"""Command line: ``simcore run | table | plan``.
+"""Command line: ``simcore run | table | plan | pbrdf``.
 
 Bad input is reported as one line ``simcore: error: FIELD: problem (allowed: RANGE)`` with
 exit code 2, before any work starts and without leaving partial output.
@@ -24,6 +24,7 @@ FLAG_RANGES = {
     "--theta": "[0, 90) degrees", "--photons": "1..1e10", "--seed": "0..2^63-1", "--workers": "1..256",
     "--tolerance": "(0, 1)", "--max-interactions": "1..100000", "--grid-deg": "[0.1, 45]",
     "--chunk-photons": "1..1e10", "--batches": "1..1024", "--event-mixture": "[0, 1)",
+    "--incidence-angles": "4..90", "--grid": "NPHI,NTHETA_D,NTHETA_H",
 }
 
 
@@ -49,6 +50,17 @@ def _int(text):
     if not value.is_integer():
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
     return int(value)
+
+
+_PBRDF_GRID = (61, 46, 90)  # simcore.export.pbrdf.DEFAULT_GRID (not imported: the CLI starts fast)
+
+
+def _grid(text):
+    """``NPHI,NTHETA_D,NTHETA_H``: three whole numbers."""
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected NPHI,NTHETA_D,NTHETA_H, got {text!r}")
+    return tuple(_int(p.strip()) for p in parts)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -83,6 +95,19 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("dir", help="run directory (holds summary.json and sensor.exr)")
     t.add_argument("--out", required=True, help="CSV file to write")
     t.add_argument("--grid-deg", type=float, default=2.0, help="cell size in degrees (default 2)")
+
+    pb = sub.add_parser("pbrdf", help="write the Mueller-matrix BRDF as a Mitsuba 3 measured_polarized table")
+    pb.add_argument("scene", help="scene YAML file (isotropic, 5 wavelengths in 450-650 nm)")
+    pb.add_argument("--out", required=True, help="table to write, FILE.pbsdf (beside it FILE.errors.npz and FILE.json)")
+    pb.add_argument("--photons", type=_int, default=10**6, help="photons per incidence angle (default 1e6)")
+    pb.add_argument("--incidence-angles", type=_int, default=10,
+                    help="K incidence angles at (j + 1/2) 90/K degrees, j = 0..K-1 (default 10)")
+    pb.add_argument("--grid", type=_grid, default=None,
+                    help="table nodes NPHI,NTHETA_D,NTHETA_H (default %s)" % ",".join(map(str, _PBRDF_GRID)))
+    pb.add_argument("--seed", type=_int, default=1, help="random seed (default 1)")
+    pb.add_argument("--workers", type=_int, default=None, help="workers (default: all cores)")
+    pb.add_argument("--nonpol-out", default=None,
+                    help="also write the non-polarised estimate of the same paths as a second table")
 
     pl = sub.add_parser("plan", help="print which effects a run simulates and which it skips")
     pl.add_argument("scene")
@@ -137,6 +162,17 @@ def _dispatch(args) -> int:
         except OSError as exc:
             raise InputError("--out", f"cannot write {out}: {exc.strerror or exc}", "a writable file path") from None
         print(f"{len(df)} rows -> {out}")
+        return 0
+    if args.command == "pbrdf":
+        from .export.pbrdf_export import PbrdfOptions, export  # numpy-heavy: imported only for this command
+
+        scene = load_scene(args.scene)
+        opts = PbrdfOptions(photons=args.photons, incidence_angles=args.incidence_angles, seed=args.seed,
+                            workers=args.workers, progress=sys.stderr.isatty(),
+                            **({"grid": args.grid} if args.grid is not None else {}))
+        record = export(scene, args.out, opts, nonpol_out=args.nonpol_out)
+        print(f"{scene.name}: {len(record['incidence_deg'])} incidence angles x {args.photons} photons, "
+              f"{record['size_bytes'] / 1e6:.1f} MB, {record['timing']['total_s']:.1f} s -> {args.out}")
         return 0
     if args.command == "plan":
         scene = load_scene(args.scene)
