@@ -1,4 +1,4 @@
-"""Interval statistics (issue 12; docs/statistics.md): cells, jackknife errors, the lobe maximum.
+"""Interval statistics (docs/statistics.md): cells, jackknife errors, the lobe maximum.
 
 * :func:`polar_cells` partitions the projected disk exactly (every inside pixel in one cell,
   solid angles summing to 2 pi, pixel centres inside their cell's bounds) with a grazing band

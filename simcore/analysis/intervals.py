@@ -293,7 +293,9 @@ class DMEstimate:
     ``f_pol``, ``f_nonpol``: ``(C, K)`` merged S0 BRDF [1/sr]; ``dm`` ``(C, K)``, ``adm`` ``(C,)``,
     ``mdm`` ``(C,)`` (dimensionless, NaN where ``f_pol <= 0`` or the cell is invalid);
     ``se_dm``, ``se_adm``, ``se_mdm``: their standard errors (``inf`` where some delete-one
-    ``f_pol`` is 0, NaN where an input is not finite); ``n_batches`` = B; ``n_hit`` = total hits.
+    ``f_pol`` is 0, NaN where an input is not finite); ``se_f_pol`` ``(C, K)``: the jackknife error
+    of ``f_pol`` itself (what decides a cell's place in the lobe); ``n_batches`` = B; ``n_hit`` =
+    total hits.
     """
 
     f_pol: np.ndarray
@@ -306,6 +308,7 @@ class DMEstimate:
     se_mdm: np.ndarray
     n_batches: int
     n_hit: float
+    se_f_pol: np.ndarray | None = None
 
 
 def _jackknife_se(theta_del: np.ndarray) -> np.ndarray:
@@ -360,11 +363,13 @@ def dm_estimate(pol, nonpol, n_hit) -> DMEstimate:
         se_dm = np.where(inf_k, np.inf, _jackknife_se(dm_d))
         se_adm = np.where(inf_k.any(-1), np.inf, _jackknife_se(adm_d))
         se_mdm = np.where(inf_k.any(-1), np.inf, _jackknife_se(mdm_d))
+        se_f = _jackknife_se(pol_del / (total - n)[:, None, None])
     se_dm[~finite] = np.nan
     se_adm[~finite.all(-1)] = np.nan
     se_mdm[~finite.all(-1)] = np.nan
+    se_f[~finite] = np.nan
     return DMEstimate(f_pol=f_pol, f_nonpol=f_non, dm=dm, adm=adm, mdm=mdm, se_dm=se_dm, se_adm=se_adm,
-                      se_mdm=se_mdm, n_batches=b, n_hit=float(total))
+                      se_mdm=se_mdm, n_batches=b, n_hit=float(total), se_f_pol=se_f)
 
 
 # ----------------------------------------------------------------------------- the lobe maximum
