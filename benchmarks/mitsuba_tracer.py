@@ -61,7 +61,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-#: issue 13: raw photons/s of simcore (2 workers) over Mitsuba (2 threads) on sim01 at 65 deg
+#: the target: raw photons/s of simcore (2 workers) over Mitsuba (2 threads) on sim01 at 65 deg
 TARGET_MITSUBA_RATIO = 0.8
 LLVM_CANDIDATES = tuple(
     path

@@ -35,7 +35,7 @@ from simcore.surfaces.heightfield import HeightfieldSpec, beckmann_heightfield, 
 from simcore.surfaces.stack import LayerStack
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-#: issue 13's targets: photons/s against the baseline, share of trace time in ray casts, 2 / 1 workers
+#: the targets: photons/s against the baseline, share of trace time in ray casts, 2 / 1 workers
 BASELINE_TARGET_SPEEDUP = 2.0
 TARGET_CAST_FRACTION = 0.80
 TARGET_TWO_WORKERS = 1.85
@@ -254,7 +254,7 @@ def compare_with_baseline(rev: str, cases, resolution: int, photons: int, scalin
         finally:
             subprocess.run(["git", "-C", here, "worktree", "remove", "--force", tree], check=False)
     med = statistics.median
-    print(f"\n== issue 13 figures: current ({head}, {here}) against baseline {rev}; mesh {resolution}^2, "
+    print(f"\n== figures: current ({head}, {here}) against baseline {rev}; mesh {resolution}^2, "
           f"{photons} photons per 1-worker run, medians of {repeat} interleaved repeats")
     print(f"  packages: current {runs['current'][next(iter(jobs))][0]['package']}, baseline {runs['baseline'][next(iter(jobs))][0]['package']}")
     print(f"  {'figure':46s} {'current':>10s} {'baseline':>10s} {'ratio':>7s}  target")

@@ -1,4 +1,4 @@
-# What accuracy costs in time (issue 5): for sims 1, 6 and 7, error against a reference versus
+# What accuracy costs in time: for sims 1, 6 and 7, error against a reference versus
 # wall time as photons, mesh resolution and wavelength count vary; paired against independent
 # runs at equal time; the cost of polarisation and Mueller accumulation; what the planner's
 # exact skips save; and the planner's decisions (fast model first, then the brute-force pilot)
@@ -49,7 +49,7 @@ rule accuracy_report:
         studies=expand(f"{OUT}/accuracy/{{s}}/study.json", s=ACCURACY_CASES),
     output:
         figure=report(f"{OUT}/accuracy/accuracy_time.png", caption="../report/accuracy.rst",
-                      category="4. Accuracy and cost", subcategory="accuracy vs time"),
+                      category="6. Accuracy and cost", subcategory="accuracy vs time"),
         csv=f"{OUT}/accuracy/accuracy_summary.csv",
         md=f"{OUT}/accuracy/accuracy_summary.md",
     params:
@@ -64,9 +64,11 @@ rule accuracy_report:
 
 rule planner_scene:
     """The planner's plan for one campaign scene at every campaign angle and tolerance: the fast
-    model first, the brute-force pilot where its interval straddles the tolerance."""
+    model first (with its model-discrepancy margin measured on the other simulations), the
+    brute-force pilot where it does not decide."""
     input:
         scene=f"{OUT}/scenes/campaign/{{scene}}.yaml",
+        margin=f"{OUT}/smith/fast_margin.json",
     output:
         f"{OUT}/accuracy/planner/{{scene}}.json",
     params:
@@ -91,13 +93,14 @@ rule planner_scene:
 
 rule planner_decisions:
     """The planner's decisions for every campaign entry at each tolerance: which runs may skip
-    polarisation, which model decided, and on what bound."""
+    polarisation, which model decided, and on what bound, beside the campaign's brute-force interval."""
     localrule: True
     input:
         decisions=expand(f"{OUT}/accuracy/planner/{{scene}}.json", scene=CAMPAIGN),
+        campaign=f"{OUT}/summary/summary_by_angle.csv",
     output:
         csv=report(f"{OUT}/accuracy/planner_decisions.csv", caption="../report/planner.rst",
-                   category="4. Accuracy and cost", subcategory="planner"),
+                   category="6. Accuracy and cost", subcategory="planner"),
         md=f"{OUT}/accuracy/planner_decisions.md",
     conda:
         "../envs/simcore.yaml"
@@ -137,7 +140,7 @@ rule skip_savings:
         merged=[path for sim in CAMPAIGN for path in campaign_merged(sim)],
     output:
         csv=report(f"{OUT}/accuracy/skip_savings.csv", caption="../report/skip_savings.rst",
-                   category="4. Accuracy and cost", subcategory="planner"),
+                   category="6. Accuracy and cost", subcategory="planner"),
         md=f"{OUT}/accuracy/skip_savings.md",
     params:
         theta_deg=ACC["theta_deg"],
@@ -194,7 +197,7 @@ rule realisation_table:
         expand(f"{OUT}/accuracy/realisation/{{scene}}.json", scene=REALISATION_SIMS),
     output:
         md=report(f"{OUT}/accuracy/realisation.md", caption="../report/realisation.rst",
-                  category="4. Accuracy and cost", subcategory="surface realisation"),
+                  category="6. Accuracy and cost", subcategory="surface realisation"),
     conda:
         "../envs/simcore.yaml"
     log:

@@ -48,7 +48,7 @@ rule ellipsometry_sandpaper_mesh:
         png=report(
             f"{OUT}/ellipsometry/sandpaper_mesh.png",
             caption="../report/ellipsometry_mesh.rst",
-            category="4. Ellipsometry",
+            category="5. Ellipsometry",
             subcategory="Sandpaper model",
             labels={"surface": "sandpaper_p1200", "figure": "mesh (Fig. 6(b))"},
         ),
@@ -104,7 +104,7 @@ rule ellipsometry_figure:
         report(
             f"{OUT}/ellipsometry/figure_{{esurface}}_theta{{theta}}.png",
             caption="../report/ellipsometry_figure.rst",
-            category="4. Ellipsometry",
+            category="5. Ellipsometry",
             subcategory="{esurface}",
             labels={"surface": "{esurface}", "figure": "AOP and DOLP, incidence {theta} deg"},
         ),
@@ -137,14 +137,14 @@ rule ellipsometry_summary:
         overview=report(
             f"{OUT}/ellipsometry/overview.png",
             caption="../report/ellipsometry_overview.rst",
-            category="4. Ellipsometry",
+            category="5. Ellipsometry",
             subcategory="Summary",
             labels={"surface": "both", "figure": "sandpaper vs Beckmann gold"},
         ),
         note=report(
             f"{OUT}/ellipsometry/ellipsometry_note.md",
             caption="../report/ellipsometry_note.rst",
-            category="4. Ellipsometry",
+            category="5. Ellipsometry",
             subcategory="Summary",
             labels={"surface": "both", "figure": "closing note"},
         ),
