@@ -1,13 +1,18 @@
 """Command line: ``simcore run | table | plan | pbrdf``.
 
 Bad input is reported as one line ``simcore: error: FIELD: problem (allowed: RANGE)`` with
-exit code 2, before any work starts and without leaving partial output.
+exit code 2, before any work starts and without leaving partial output.  Ctrl-C (SIGINT) ends a
+run with the one line ``simcore: interrupted``, leaving no output a later step trusts; as a
+program, ``simcore`` then dies by SIGINT, so that a calling shell or workflow sees the interrupt
+(:func:`entry_point`).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
+import signal
 import sys
 from pathlib import Path
 
@@ -117,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: main's status after Ctrl-C (128 + SIGINT, what a shell reports for a program killed by it)
+INTERRUPTED = 130
+
+
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
@@ -126,7 +135,7 @@ def main(argv=None) -> int:
         return 2
     except KeyboardInterrupt:
         print("simcore: interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     except BrokenPipeError:  # e.g. `simcore plan X | head`
         sys.stderr.close()
         return 0
@@ -183,5 +192,19 @@ def _dispatch(args) -> int:
     raise InputError("command", args.command)
 
 
+def entry_point() -> None:
+    """``simcore`` as a program: exit with :func:`main`'s status; after Ctrl-C, once the message is
+    out, die by SIGINT with its default action, as Cracauer's rules for SIGINT ask of a program
+    that handles it (https://www.cons.org/cracauer/sigint.html) and CPython does for an uncaught
+    KeyboardInterrupt (bpo-1054041): the exit status is then the same whichever point of the run
+    the interrupt reached."""
+    status = main()
+    if status == INTERRUPTED:
+        sys.stderr.flush()
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGINT)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry_point()

@@ -622,7 +622,8 @@ def test_killed_run_leaves_nothing_a_later_step_trusts(tmp_path, capsys, valid_s
     if sig == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL
     else:
-        assert proc.returncode == 130 and "Traceback" not in err, (proc.returncode, err)
+        # the message, then death by SIGINT (simcore.cli.entry_point)
+        assert proc.returncode == -signal.SIGINT and "Traceback" not in err, (proc.returncode, err)
         assert err.strip().splitlines() == ["simcore: interrupted"], err
     assert_no_trusted_output(out)
     # and the next step refuses the folder with one line
