@@ -550,3 +550,41 @@ if __name__ == "__main__":
     print(f"| true map | batch noise (skewness) | B | ADM simultaneous | MDM simultaneous | ADM naive | "
           f"ADM half-width |\n|---|---|---|---|---|---|---|", file=sys.stdout)
     print("\n".join(coverage_table()))
+
+
+def test_the_stopping_rule_keeps_its_confidence_over_the_looks():
+    """An entry that stops at the first of three looks where :func:`classify` answers (the
+    campaign's rounds, here at 1, 2 and 4 times the photons) reports an interval that misses the
+    truth with probability at most 1 - confidence when every look runs at
+    ``Targets.look_confidence`` (Bonferroni over the looks).  One cell with a normal estimate and
+    exact errors, so each look's interval is exact and only the stopping rule spends the error
+    rate.  The true maximum, 0.8 %, lies just below the 1 % decision level: a look whose noise
+    happens to be low stops as "bounded", and at 95 % per look the procedure misses about 7 % of
+    the time (measured 7.1 % at 40 000 repeats), which the test requires to be seen."""
+    from simcore.analysis.answer import Targets
+
+    rng = np.random.default_rng(2024)
+    truth, se1, reps = 0.008, 0.006, 20000
+    looks = np.array([1.0, 2.0, 4.0])
+    # running means: look l averages the first looks[l] unit batches
+    x = truth + se1 * np.cumsum(rng.standard_normal((reps, 3)) * np.sqrt(np.diff(np.r_[0.0, looks])), axis=1) / looks
+    se = se1 / np.sqrt(looks)
+
+    def miss_rate(confidence):
+        z = simultaneous_z(1, confidence)
+        missed = 0
+        for row in x:
+            for look in range(3):
+                iv = MaxInterval(value=row[look], low=row[look] - z * se[look], high=row[look] + z * se[look],
+                                 argmax=0, n_cells=1, z=z)
+                if classify(iv, 0.2, 0.01) is not None or look == 2:
+                    missed += not iv.low <= truth <= iv.high
+                    break
+        return missed / reps
+
+    binom = np.sqrt(0.05 * 0.95 / reps)
+    adjusted = miss_rate(Targets(looks=3).look_confidence)
+    assert adjusted <= 0.05 + 3 * binom, adjusted
+    naive = miss_rate(0.95)
+    assert naive > 0.05 + 3 * binom, naive  # per-look 95 % is not 95 % for the procedure
+    assert Targets(looks=3).look_confidence == pytest.approx(1 - 0.05 / 3)

@@ -98,3 +98,60 @@ def test_bad_input_is_refused():
         robust_max_interval(np.ones(4), np.ones(4), lobe)
     empty = lobe_bounds(np.zeros((3, 2)), np.zeros((3, 2)), FRACTION)
     assert not empty.possibly.any() and np.isnan(robust_max_interval(np.ones(3), np.ones(3), empty).high)
+
+
+def test_more_photons_decide_the_threshold_cell_and_the_prediction_asks_for_them():
+    """The prediction scales the errors of f_pol and of ADM alike: a threshold cell 4 % above the
+    threshold is decided with enough photons (the interval then answers, after the predicted
+    count and not before); one exactly on the threshold never is."""
+    from simcore.analysis.intervals import UNREACHABLE_PHOTONS, classify
+    from simcore.analysis.lobe_bounds import photons_to_answer_robust
+
+    est = dm_estimate(*batches(np.random.default_rng(4), rel_noise=0.1, dm_noise=0.005))
+    photons = 10**6
+    assert classify(robust_lobe_intervals(est, FRACTION)["adm"].as_max_interval(), 0.2, 0.01) is None
+    n = photons_to_answer_robust(est, FRACTION, "adm", photons, margin=1.0)
+    assert photons < n < UNREACHABLE_PHOTONS
+    for scale, answered in ((1.02, True), (0.98, False)):  # just past, and just short of, the prediction
+        s = np.sqrt(photons / (scale * n))
+        dof = max(B * scale * n / photons - 1, B - 1)
+        r = robust_lobe_intervals(est, FRACTION, se_scale=s, dof=dof)["adm"]
+        assert (classify(r.as_max_interval(), 0.2, 0.01) is not None) == answered
+    # the threshold cell put exactly on the threshold: no photon count decides it, and it sets the answer
+    on = dm_estimate(*batches(np.random.default_rng(4), rel_noise=0.1, dm_noise=0.005))
+    f_on = on.f_pol.copy()
+    f_on[1] = FRACTION * f_on[0]
+    on = type(on)(**{**on.__dict__, "f_pol": f_on})
+    assert photons_to_answer_robust(on, FRACTION, "adm", photons) == UNREACHABLE_PHOTONS
+
+
+def test_lobe_answer_reports_the_robust_interval_beside_the_one_given_the_mask():
+    """The campaign's answer of a lobe (simcore.analysis.answer.lobe_answer): value, low, high and
+    status are the robust interval's; the conditional one sits beside it; the error rate of one
+    look is 1/looks of the whole."""
+    from simcore.analysis.answer import Targets, lobe_answer
+    from simcore.analysis.intervals import polar_cells
+
+    grid = polar_cells(32)
+    c = grid.valid.size
+    rng = np.random.default_rng(5)
+    f = np.full(c, 0.001)
+    adm = np.full(c, 0.3)
+    f[0], adm[0] = 1.0, 0.02
+    f[1], adm[1] = 0.052, 0.10
+    f[2:12], adm[2:12] = 0.3, 0.04
+    pol = f[None, :, None] * (1 + 0.3 * rng.standard_normal((B, c, K)))
+    nonpol = pol * (1 - adm[None, :, None]) * (1 + 0.02 * rng.standard_normal((B, c, K)))
+    est = dm_estimate(np.clip(pol, 1e-9, None), np.clip(nonpol, 0, None), np.full(B, 1000.0))
+    one, three = (lobe_answer(est, grid, FRACTION, Targets(looks=k), 10**6, conductor=True) for k in (1, 3))
+    r = robust_lobe_intervals(est, FRACTION, grid.valid & np.all(np.isfinite(est.f_pol), axis=-1))
+    a = one["adm"]
+    assert (a["low"], a["high"]) == (r["adm"].low, r["adm"].high)
+    assert a["threshold_matters"] and a["status"] is None
+    mask = significant_mask(est.f_pol, FRACTION, grid.valid)
+    given = max_interval(est.adm, est.se_adm, mask, 0.95, B - 1)
+    assert (a["low_given_mask"], a["high_given_mask"]) == (given.low, given.high)
+    assert one["cells_surely"] <= one["n_cells"] <= one["cells_possibly"]
+    for q in ("adm", "mdm"):  # three looks: each at 1 - 0.05/3, so wider
+        assert three[q]["low"] <= one[q]["low"] and three[q]["high"] >= one[q]["high"]
+        assert three[q]["z"] > one[q]["z"]

@@ -107,7 +107,9 @@ def test_front_page_states_the_preset(name):
         f"chunks of {num(ppc)} photons ({batches} independent {'batch' if batches == 1 else 'batches'} "
         f"of {num(ppc // batches)} photons each)",
         f"{count(t['initial_chunks'], 'chunk', 'chunks')} in round 1",
-        f"the {pct(t['confidence'])} simultaneous interval",
+        f"the {pct(t['confidence'])} interval of its max ADM over the true lobe (the lobe mask's uncertainty included, "
+        f"the confidence spent over the {count(t['rounds'], 'look', 'looks')} at which it may stop)",
+        "*threshold* when its photon cap came first while a cell on the lobe threshold could change the answer",
         f"within ±{pct(t['rel_half_width'])} of the value",
         f"upper end is below {pct(t['decision_level'])}",
         f"Headline lobe threshold {pct(a['headline'])} of the maximum",

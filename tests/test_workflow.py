@@ -318,7 +318,24 @@ def test_trend_verdicts_compare_intervals():
 def test_verdict_on_the_paper_is_judged_by_the_interval():
     import summary
 
-    assert summary.verdict(0.23, 0.10, 0.14) == "lower"
-    assert summary.verdict(0.05, 0.06, 0.08) == "higher"
-    assert summary.verdict(0.07, 0.06, 0.08) == "agrees"
-    assert summary.verdict(float("nan"), 0.06, 0.08) == ""
+    assert summary.verdict(0.225, 0.235, 0.10, 0.14) == "lower"
+    assert summary.verdict(0.045, 0.055, 0.06, 0.08) == "higher"
+    assert summary.verdict(0.065, 0.075, 0.06, 0.08) == "agrees"
+    assert summary.verdict(0.045, 0.055, 0.052, 0.056) == "agrees"  # overlaps the printed value's rounding only
+    assert summary.verdict(0.065, 0.075, 0.06, 0.08, answered=False) == "uninformative"  # an unanswered angle
+    assert summary.verdict(0.0075, 0.0085, 0.001, 0.012) == "uninformative"  # wider than the paper's value
+    assert summary.verdict(float("nan"), float("nan"), 0.06, 0.08) == ""
+
+
+def test_the_papers_values_stand_for_their_last_printed_digit(tmp_path):
+    import summary
+
+    csv = tmp_path / "paper.csv"
+    csv.write_text("sim,theta_deg,layers,paper_max_adm,paper_max_mdm,note\n"
+                   "a,,x,0.23,,n\nb,,x,0.008,0.02,n\nc,,x,0.10,0.025,n\n")
+    p = summary.read_paper(csv).set_index("sim")
+    assert p.loc["a", "paper_adm_lo"] == pytest.approx(0.225) and p.loc["a", "paper_adm_hi"] == pytest.approx(0.235)
+    assert p.loc["b", "paper_adm_lo"] == pytest.approx(0.0075) and p.loc["b", "paper_mdm_hi"] == pytest.approx(0.025)
+    assert p.loc["c", "paper_adm_hi"] == pytest.approx(0.105)  # "0.10": the trailing zero is a printed digit
+    assert p.loc["c", "paper_mdm_lo"] == pytest.approx(0.0245)
+    assert np.isnan(p.loc["a", "paper_mdm_lo"])

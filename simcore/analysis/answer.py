@@ -10,13 +10,19 @@ docs/statistics.md:
   analysis cells as they finish, ``cells.npz`` of :func:`write_batch_cells`; other runs keep
   their pixels, ``batches.npz`` of :func:`simcore.run.write_batches`),
   by the delete-one jackknife (:func:`simcore.analysis.intervals.dm_estimate`);
-* the interval of the maximum is the simultaneous (Bonferroni, Student-t) one of
-  :func:`simcore.analysis.intervals.max_interval`;
+* the interval of the maximum over the *true* lobe covers the lobe mask's uncertainty as well
+  as the values' (:func:`simcore.analysis.lobe_bounds.robust_lobe_intervals`, docs/statistics.md
+  section 7); the simultaneous (Bonferroni, Student-t) interval conditional on the data-chosen
+  lobe (:func:`simcore.analysis.intervals.max_interval`, section 3) is kept beside it;
+* an adaptive entry is looked at once a round and spends ``1/looks`` of the error rate at each
+  look (:attr:`Targets.look_confidence`, section 8);
 * ``resolved``: the interval lies within +-``rel_half_width`` of the value; ``bounded``: its
-  upper end is below ``decision_level``; otherwise the entry is open (and ``budget`` when the
-  campaign has no photons left for it);
+  upper end is below ``decision_level``; otherwise the entry is open (and, when the campaign has
+  no photons left for it, ``threshold`` if a cell on the lobe threshold could change the answer,
+  else ``budget``);
 * the photons an open entry still needs are predicted from the 1/sqrt(N) scaling of every lobe
-  cell's error (:func:`simcore.analysis.intervals.photons_to_answer`).
+  cell's errors, of ``f_pol`` and of the values
+  (:func:`simcore.analysis.lobe_bounds.photons_to_answer_robust`).
 
 The lobe (cells with ``f_pol >= fraction x peak`` at every wavelength) is taken on the merged
 image, on analysis cells of comparable solid angle up to the horizon
@@ -34,17 +40,33 @@ import numpy as np
 from .. import io
 from ..errors import InputError
 from .difference import significant_mask
-from .intervals import CellGrid, cartesian_cells, classify, dm_estimate, max_interval, photons_to_answer, polar_cells
+from .intervals import CellGrid, cartesian_cells, classify, dm_estimate, max_interval, polar_cells
+from .lobe_bounds import photons_to_answer_robust, robust_lobe_intervals
 
 
 @dataclass(frozen=True)
 class Targets:
     """What counts as an answer (configs/campaign/*.yaml ``targets``)."""
 
-    confidence: float = 0.95  #: two-sided confidence of every interval
+    confidence: float = 0.95  #: two-sided confidence of the whole procedure (every look, mask and values)
     rel_half_width: float = 0.2  #: resolved: interval within +-this fraction of the value
     decision_level: float = 0.01  #: bounded: upper end of the interval below this (a fraction, 0.01 = 1 %)
     margin: float = 1.2  #: factor on the predicted photons still needed
+    looks: int = 1  #: the looks at which an entry may stop (the campaign's rounds); each gets 1/looks of the error rate
+    mask_share: float = 0.5  #: the share of each look's error rate spent on the lobe mask (docs/statistics.md, section 7)
+
+    def __post_init__(self):
+        if not (isinstance(self.looks, int) and self.looks >= 1):
+            raise InputError("targets.looks", f"{self.looks!r}", "a whole number >= 1")
+        if not 0 < self.mask_share < 1:
+            raise InputError("targets.mask_share", f"{self.mask_share!r}", "(0, 1)")
+
+    @property
+    def look_confidence(self) -> float:
+        """The confidence of one look's interval, ``1 - (1 - confidence) / looks`` (Bonferroni over
+        the looks: the entry's reported interval misses with probability at most ``1 - confidence``
+        whichever look it stops at; docs/statistics.md, section 8)."""
+        return 1.0 - (1.0 - self.confidence) / self.looks
 
 
 @dataclass(frozen=True)
@@ -178,23 +200,40 @@ def _interval_dict(iv, grid: CellGrid, per_wavelength: bool, k: int):
 
 
 def lobe_answer(est, grid: CellGrid, fraction: float, targets: Targets, photons: int, conductor: bool) -> dict:
-    """Max ADM (and MDM) over the ``fraction`` lobe with intervals, statuses and photons needed."""
+    """Max ADM (and MDM) over the ``fraction`` lobe with intervals, statuses and photons needed.
+
+    ``value``, ``low``, ``high``, ``status`` and ``photons_needed`` are those of the interval over
+    the true lobe (:func:`simcore.analysis.lobe_bounds.robust_lobe_intervals`, at
+    :attr:`Targets.look_confidence`); ``low_given_mask``, ``high_given_mask`` and
+    ``status_given_mask`` those of the interval conditional on the lobe chosen from the data
+    (:func:`~simcore.analysis.intervals.max_interval`, docs/statistics.md section 3), which
+    ``n_cells`` counts; ``value_surely``, ``value_possibly``, ``cells_surely``, ``cells_possibly``
+    and ``threshold_matters`` describe the mask's uncertainty (section 7)."""
     valid = grid.valid & np.all(np.isfinite(est.f_pol), axis=-1)
     mask = significant_mask(est.f_pol, fraction, valid)
     dof = est.n_batches - 1
     k = est.f_pol.shape[-1]
-    out = {"fraction": fraction, "n_cells": int(mask.sum())}
+    confidence = targets.look_confidence
+    robust = robust_lobe_intervals(est, fraction, valid, confidence, targets.mask_share)
+    out = {"fraction": fraction, "n_cells": int(mask.sum()), "cells_surely": int(robust["lobe"].surely.sum()),
+           "cells_possibly": int(robust["lobe"].possibly.sum())}
     quantities = [("adm", est.adm, est.se_adm, False)]
     if conductor:
         mask_k = np.broadcast_to(mask[:, None], est.dm.shape)
         quantities.append(("mdm", est.dm.ravel(), est.se_dm.ravel(), True))
     for name, values, se, per_wl in quantities:
         m = mask_k.ravel() if per_wl else mask
-        iv = max_interval(values, se, m, targets.confidence, dof)
-        entry = _interval_dict(iv, grid, per_wl, k)
-        entry["status"] = classify(iv, targets.rel_half_width, targets.decision_level)
-        entry["photons_needed"] = int(photons_to_answer(values, se, m, photons, targets.rel_half_width,
-                                                        targets.decision_level, targets.margin, dof, targets.confidence))
+        given = max_interval(values, se, m, confidence, dof)
+        r = robust[name]
+        entry = _interval_dict(given, grid, per_wl, k)
+        entry.update({"low": r.low, "high": r.high, "low_given_mask": given.low, "high_given_mask": given.high,
+                      "value_surely": r.value_surely, "value_possibly": r.value_possibly,
+                      "threshold_matters": r.threshold_matters, "z_given_mask": given.z, "z": r.z})
+        entry["status"] = classify(r.as_max_interval(), targets.rel_half_width, targets.decision_level)
+        entry["status_given_mask"] = classify(given, targets.rel_half_width, targets.decision_level)
+        entry["photons_needed"] = int(photons_to_answer_robust(
+            est, fraction, name, photons, valid, targets.rel_half_width, targets.decision_level, targets.margin,
+            confidence, targets.mask_share))
         out[name] = entry
     return out
 

@@ -503,6 +503,14 @@ def photons_to_answer(values, se, mask, photons: int, rel_half_width: float = 0.
         return classify(max_interval(values, se * np.sqrt(photons / n), mask, confidence, n_dof),
                         rel_half_width, decision_level) is not None
 
+    return photons_until(answers, photons, margin)
+
+
+def photons_until(answers, photons: int, margin: float = 1.2) -> int:
+    """The smallest photon count ``N >= photons`` (to 0.1 %, by bisection) for which ``answers(N)``
+    holds, times ``margin``, plus one; ``photons`` when ``answers(photons)`` already holds;
+    :data:`UNREACHABLE_PHOTONS` beyond ``photons * 1e12``.  ``answers`` must be monotone in ``N``
+    (an interval that narrows as the photons grow)."""
     if answers(photons):
         return int(photons)
     lo, hi = float(photons), 2.0 * photons

@@ -1,5 +1,5 @@
 """The lobe maximum when the lobe itself is estimated: an interval that covers the mask's
-uncertainty as well as the values' (docs/statistics.md, section 9).
+uncertainty as well as the values' (docs/statistics.md, section 7).
 
 The estimand is ``max_{c in L} ADM_c`` (or MDM) over the *true* lobe
 ``L = {c : f_pol(c, k) >= t max_c' f_pol(c', k) at every wavelength k}``.  The campaign's interval
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .difference import masked_max
-from .intervals import DMEstimate, MaxInterval, simultaneous_z
+from .intervals import DMEstimate, MaxInterval, classify, photons_until, simultaneous_z
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,17 +150,45 @@ def robust_max_interval(values, se, lobe: LobeBounds, confidence: float = 0.975,
 
 
 def robust_lobe_intervals(est: DMEstimate, fraction: float, valid=None, confidence: float = 0.95,
-                          mask_share: float = 0.5) -> dict:
+                          mask_share: float = 0.5, se_scale: float = 1.0, dof: float | None = None) -> dict:
     """``{"lobe": LobeBounds, "adm": RobustMaxInterval, "mdm": RobustMaxInterval}`` of one estimate:
     ``mask_share`` of the error rate ``1 - confidence`` goes to the mask, the rest to the values;
-    Student-t with ``B - 1`` degrees of freedom throughout."""
+    Student-t with ``dof`` degrees of freedom throughout (default ``B - 1``).  ``se_scale``
+    multiplies every standard error (the prediction of :func:`photons_to_answer_robust`)."""
     if est.se_f_pol is None:
         raise ValueError("the estimate carries no error of f_pol (dm_estimate computes it)")
     if not 0 < mask_share < 1:
         raise ValueError(f"mask_share must be in (0, 1), got {mask_share}")
     alpha = 1.0 - confidence
-    dof = est.n_batches - 1
-    lobe = lobe_bounds(est.f_pol, est.se_f_pol, fraction, valid, 1.0 - mask_share * alpha, dof)
+    dof = est.n_batches - 1 if dof is None else dof
+    lobe = lobe_bounds(est.f_pol, se_scale * est.se_f_pol, fraction, valid, 1.0 - mask_share * alpha, dof)
     value_conf = 1.0 - (1.0 - mask_share) * alpha
-    return {"lobe": lobe, "adm": robust_max_interval(est.adm, est.se_adm, lobe, value_conf, dof),
-            "mdm": robust_max_interval(est.dm, est.se_dm, lobe, value_conf, dof)}
+    return {"lobe": lobe, "adm": robust_max_interval(est.adm, se_scale * est.se_adm, lobe, value_conf, dof),
+            "mdm": robust_max_interval(est.dm, se_scale * est.se_dm, lobe, value_conf, dof)}
+
+
+def photons_to_answer_robust(est: DMEstimate, fraction: float, quantity: str, photons: int, valid=None,
+                             rel_half_width: float = 0.2, decision_level: float = 0.01, margin: float = 1.2,
+                             confidence: float = 0.95, mask_share: float = 0.5) -> int:
+    """Predicted total photons for :func:`~simcore.analysis.intervals.classify` to answer the
+    mask-robust interval of ``quantity`` (``"adm"`` or ``"mdm"``), as
+    :func:`~simcore.analysis.intervals.photons_to_answer` predicts the conditional one: at ``N``
+    photons every error (of ``f_pol`` and of the values) shrinks by ``sqrt(photons / N)`` and the
+    batches grow with the photons; the estimates stay.  An undecided cell whose ``f_pol`` sits on
+    the threshold is decided only as its error shrinks, so the prediction spends photons where
+    the mask is undecided; one that sits exactly on it is never decided
+    (:data:`~simcore.analysis.intervals.UNREACHABLE_PHOTONS` when it sets the answer)."""
+    if quantity not in ("adm", "mdm"):
+        raise ValueError(f"quantity must be 'adm' or 'mdm', got {quantity!r}")
+    if not photons > 0:
+        raise ValueError(f"photons must be > 0, got {photons}")
+    if not margin >= 1:
+        raise ValueError(f"margin must be >= 1, got {margin}")
+    dof = est.n_batches - 1
+
+    def answers(n: float) -> bool:
+        n_dof = max((dof + 1) * n / photons - 1, dof)
+        iv = robust_lobe_intervals(est, fraction, valid, confidence, mask_share, np.sqrt(photons / n), n_dof)[quantity]
+        return classify(iv.as_max_interval(), rel_half_width, decision_level) is not None
+
+    return photons_until(answers, photons, margin)

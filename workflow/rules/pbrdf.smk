@@ -43,12 +43,17 @@ rule pbrdf_table:
 
 
 rule pbrdf_summary:
-    """Each table's size, time, photons and error summary (one row per table)."""
+    """Each table's size, time, photons and error summary (one row per table), as CSV and as a
+    markdown record headed by its preset, settings and commit."""
     localrule: True
     input:
         records=[f"{OUT}/pbrdf/{s}.json" for s in PBRDF_SIMS],
     output:
         csv=f"{OUT}/pbrdf/tables.csv",
+        md=f"{OUT}/pbrdf/tables.md",
+    params:
+        preset=config["preset"],
+        pbrdf=PBRDF,
     conda:
         "../envs/pbrdf.yaml"
     log:

@@ -11,7 +11,7 @@ def pbrdf_files(scene, mode="pol"):
 
 def pbrdf_outputs():
     modes = ("pol", "nonpol") if PBRDF["nonpol"] else ("pol",)
-    return [p for s in PBRDF_SIMS for m in modes for p in pbrdf_files(s, m)] + [f"{OUT}/pbrdf/tables.csv"]
+    return [p for s in PBRDF_SIMS for m in modes for p in pbrdf_files(s, m)] + [f"{OUT}/pbrdf/tables.csv", f"{OUT}/pbrdf/tables.md"]
 
 
 def _check_pbrdf_settings():

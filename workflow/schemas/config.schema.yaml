@@ -190,7 +190,7 @@ properties:
         exclusiveMinimum: 0.5
         exclusiveMaximum: 1
         default: 0.95
-        description: two-sided confidence of every interval
+        description: two-sided confidence of every reported interval, for the whole procedure (an adaptive entry spends it over its rounds, docs/statistics.md section 8)
       rel_half_width:
         type: number
         exclusiveMinimum: 0
@@ -209,6 +209,14 @@ properties:
         maximum: 10
         default: 1.2
         description: factor on the predicted photons an open entry still needs
+      mask_share:
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.5
+        description: >-
+          share of the error rate spent on the lobe mask (which cells are in the true lobe); the rest goes to the
+          values (docs/statistics.md, section 7)
       initial_chunks:
         type: integer
         minimum: 1

@@ -10,6 +10,7 @@
   (simcore/analysis/difference.py).
 """
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -19,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
-from simcore.analysis.answer import Targets, binned_batches, entry_answer  # noqa: E402
+from simcore.analysis.answer import binned_batches, entry_answer  # noqa: E402
 from simcore.analysis.difference import analyse_run  # noqa: E402
 
 sm = snakemake  # noqa: F821  (injected by Snakemake)
@@ -32,13 +33,12 @@ with open(sm.log[0], "w") as log:
     stats["theta_label"] = sm.wildcards.theta
     chunk_dirs = [Path(p).parent for p in sm.input.cells]
     first = wfcommon.read_json(chunk_dirs[0] / "summary.json")
-    targets, _ = wfcommon.campaign_answer_settings(sm.params.targets, dict(sm.params.cells))
+    targets, _ = wfcommon.campaign_answer_settings(sm.params.targets, dict(sm.params.cells), adaptive=True)
     specs = wfcommon.campaign_cell_specs(dict(sm.params.cells), sm.params.extra_dtheta_deg, sm.params.extra_grids)
     batches = binned_batches(chunk_dirs, specs)  # the chunks' cells.npz, read once for both answers below
     stats["answer"] = entry_answer(chunk_dirs, first, targets, fractions, specs, headline, batches=batches)
     a = int(sm.params.n_angles)
-    sim_targets = Targets(confidence=1.0 - (1.0 - targets.confidence) / a, rel_half_width=targets.rel_half_width,
-                          decision_level=targets.decision_level, margin=targets.margin)
+    sim_targets = dataclasses.replace(targets, confidence=1.0 - (1.0 - targets.confidence) / a)
     stats["answer_sim_level"] = entry_answer(chunk_dirs, first, sim_targets, fractions, specs[:1], headline,
                                            batches=batches)
     stats["answer"]["timing"] = {"cpu_s": sum(float(wfcommon.read_json(d / "summary.json")["timing"]["total_s"] or 0.0)

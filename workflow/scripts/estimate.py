@@ -13,7 +13,7 @@ from simcore.analysis.answer import binned_batches, entry_answer  # noqa: E402
 sm = snakemake  # noqa: F821  (injected by Snakemake)
 with open(sm.log[0], "w") as log:
     dirs = [Path(p).parent for p in sm.input.summaries]
-    targets, cells = wfcommon.campaign_answer_settings(sm.params.targets, sm.params.cells)
+    targets, cells = wfcommon.campaign_answer_settings(sm.params.targets, sm.params.cells, adaptive=True)
     headline = float(sm.params.headline)
     summaries = [wfcommon.read_json(p) for p in sm.input.summaries]
     batches = binned_batches(dirs, [cells])  # the chunks' cells.npz, read once for the estimate and its half

@@ -26,6 +26,29 @@ for path in sm.input.records:
         "interp_rel_median": mid["interp_rel_median"], "interp_rel_max": mid["interp_rel_max"],
         "undefined_fraction": rec["summary"]["nan_fraction"],
     })
+
+
+def markdown(df: pd.DataFrame, preset: str, settings: dict, commit: str) -> str:
+    """The record: what wrote it, then one row per table and their totals."""
+    pct = lambda x: f"{100 * x:.3g}%"  # noqa: E731
+    lines = ["# The campaign's measured_polarized tables: time and size", "",
+             f"Written by the target `pbrdf` of preset `{preset}` on commit {commit} "
+             f"(`pbrdf`: {settings['photons']:,} photons per incidence angle, {settings['incidence_angles']} angles, grid "
+             f"{'x'.join(str(g) for g in settings['grid'])}); `{{outdir}}/pbrdf/tables.csv` is the same as CSV. Errors: over "
+             f"the lobe (M00 above 5 % of the table's largest) at {df.wavelength_nm.iloc[0]:g} nm, relative to that largest "
+             "M00 (docs/pbrdf.md, section 5). The tables themselves are not committed.", "",
+             "| scene | size (MB) | total (s) | tracing (s) | largest M00 (sr⁻¹) | SE / max: median, largest "
+             "| interp / max: median, largest | undefined nodes |", "|---|---|---|---|---|---|---|---|"]
+    for r in df.itertuples():
+        lines.append(f"| {r.scene} | {r.size_mb:.1f} | {r.total_s:.0f} | {r.trace_s:.0f} | {r.m00_max:.3g} | "
+                     f"{pct(r.se_rel_median)}, {pct(r.se_rel_max)} | {pct(r.interp_rel_median)}, {pct(r.interp_rel_max)} | "
+                     f"{pct(r.undefined_fraction)} |")
+    lines.append(f"| all | {df.size_mb.sum():.0f} | {df.total_s.sum():.0f} | {df.trace_s.sum():.0f} | | | | |")
+    return "\n".join(lines) + "\n"
+
+
 with open(sm.log[0], "w") as log:
-    wfcommon.write_text_atomic(sm.output.csv, pd.DataFrame(rows).to_csv(index=False))
-    print(f"{len(rows)} tables -> {sm.output.csv}", file=log)
+    df = pd.DataFrame(rows)
+    wfcommon.write_text_atomic(sm.output.csv, df.to_csv(index=False))
+    wfcommon.write_text_atomic(sm.output.md, markdown(df, sm.params.preset, dict(sm.params.pbrdf), wfcommon.git_head()))
+    print(f"{len(rows)} tables -> {sm.output.csv}, {sm.output.md}", file=log)

@@ -24,7 +24,7 @@ for key, half_path, final_path in zip(sm.params.entries, sm.input.half, sm.input
         h, f = lobe_h[q], lobe_f[q]
         moved = f["value"] - h["value"]
         row.update({f"{q}_half": h["value"], f"{q}_half_low": h["low"], f"{q}_half_high": h["high"],
-                    f"{q}": f["value"], f"{q}_low": f["low"], f"{q}_high": f["high"], f"{q}_status": f["status"] or "budget",
+                    f"{q}": f["value"], f"{q}_low": f["low"], f"{q}_high": f["high"], f"{q}_status": wfcommon.final_status(f),
                     f"{q}_moved": moved,
                     # where the maximum sits: a different cell in the half often means a cell at the lobe
                     # threshold that only one of the two masks takes in (docs/statistics.md, section 5)

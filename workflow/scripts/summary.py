@@ -6,13 +6,16 @@ Definitions (docs/statistics.md):
 * an entry = one (simulation, angle); its headline statistic = the max ADM (MDM for conductors)
   over the cells of the 5 % lobe, on the polar analysis cells, with a simultaneous 95 % interval;
 * status: ``resolved`` (interval within +-rel_half_width of the value), ``bounded`` (upper end
-  below the decision level), ``budget`` (neither when the entry's photon cap or the last round
-  came);
+  below the decision level), ``threshold`` (neither when the photon cap or the last round came,
+  and a cell within its noise of the lobe threshold could change the answer: both candidate
+  values are reported), ``budget`` (neither, otherwise);
 * a simulation's value = the maximum over its angles, with the interval ``[max low, max high]`` of
   the per-angle intervals at confidence ``1 - 0.05 / A`` (``answer_sim_level``), which hold
   jointly at 95 %;
-* verdict on the paper: ``agrees`` when the paper's value lies in our interval, ``lower`` /
-  ``higher`` when our whole interval lies below / above it.
+* verdict on the paper: the paper's printed value stands for the interval of +- half its last
+  digit; ``agrees`` when that overlaps our interval, ``lower`` / ``higher`` when our whole interval
+  lies below / above it, ``uninformative`` when one of the simulation's angles is unanswered or our
+  interval is wider than the paper's value.
 
 Trends (paper §5.4), each judged on intervals: "a > b" is ``yes`` when a's interval lies above b's,
 ``no`` when below, ``inconclusive`` when they overlap.
@@ -42,7 +45,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wfcommon  # noqa: E402
 
-STATUSES = ("resolved", "bounded", "budget")
+STATUSES, ANSWERED = wfcommon.FINAL_STATUSES, wfcommon.ANSWERED
 
 
 # ----------------------------------------------------------------------------- tables
@@ -50,8 +53,13 @@ def _lobe(stats, fraction, key="answer", grid="polar"):
     return stats[key]["grids"][grid]["lobes"][f"{fraction:g}"]
 
 
-def _status(entry):
-    return entry["status"] or "budget"
+_status = wfcommon.final_status
+
+
+def _mask_columns(prefix, e):
+    """The interval given the data-chosen lobe, and the candidate values of the true lobe's maximum."""
+    return {f"{prefix}_low_given_mask": e.get("low_given_mask"), f"{prefix}_high_given_mask": e.get("high_given_mask"),
+            f"{prefix}_value_surely": e.get("value_surely"), f"{prefix}_value_possibly": e.get("value_possibly")}
 
 
 def layer_signature(raw):
@@ -89,6 +97,9 @@ def by_angle_table(stats, paper, headline, thresholds, rounds):
                        mdm_status=_status(head["mdm"]))
         else:
             row.update(max_mdm=np.nan, mdm_low=np.nan, mdm_high=np.nan, mdm_status="")
+        row.update(_mask_columns("adm", head["adm"]))
+        row.update(_mask_columns("mdm", head["mdm"]) if a["conductor"] else _mask_columns("mdm", {}))
+        row.update(cells_surely=head.get("cells_surely"), cells_possibly=head.get("cells_possibly"))
         row.update(photons=a["photons"], cpu_s=a["timing"]["cpu_s"],
                    paper_adm=float(p.paper_max_adm.iloc[0]) if len(p) else np.nan,
                    paper_mdm=float(p.paper_max_mdm.iloc[0]) if len(p) else np.nan)
@@ -121,7 +132,9 @@ def sim_level(stats, fraction, quantity):
         if quantity not in lobe:
             continue
         e = lobe[quantity]
-        cur = out.setdefault(s["scene"], {"value": -np.inf, "low": -np.inf, "high": -np.inf, "theta_deg": None})
+        cur = out.setdefault(s["scene"], {"value": -np.inf, "low": -np.inf, "high": -np.inf, "theta_deg": None,
+                                          "answered": True})
+        cur["answered"] &= _status(_lobe(s, fraction)[quantity]) in ANSWERED  # the angle's own answer
         if e["value"] > cur["value"]:
             cur["value"], cur["theta_deg"] = e["value"], s["theta_deg"]
         cur["low"] = max(cur["low"], e["low"])
@@ -129,13 +142,35 @@ def sim_level(stats, fraction, quantity):
     return out
 
 
-def verdict(paper_value, low, high):
-    """Ours against the paper: ``higher`` / ``lower`` when our interval lies wholly above / below it."""
-    if paper_value is None or not np.isfinite(paper_value) or not np.isfinite(low):
+def read_paper(path) -> pd.DataFrame:
+    """reference_data/paper_table34.csv with each printed value as the interval it stands for:
+    ``paper_max_adm`` (a fraction) and ``paper_adm_lo`` / ``paper_adm_hi`` = the value -+ half a unit
+    of its last printed digit (0.23 -> [0.225, 0.235]; 0.008 -> [0.0075, 0.0085]); likewise MDM."""
+    raw = pd.read_csv(path, dtype={"paper_max_adm": str, "paper_max_mdm": str})
+    for q in ("adm", "mdm"):
+        text = raw[f"paper_max_{q}"]
+        value = pd.to_numeric(text, errors="coerce")
+        half = text.map(lambda t: 0.5 * 10.0 ** -len(t.split(".")[1]) if isinstance(t, str) and "." in t else
+                        (0.5 if isinstance(t, str) and t.strip() else np.nan))
+        raw[f"paper_max_{q}"], raw[f"paper_{q}_lo"], raw[f"paper_{q}_hi"] = value, value - half, value + half
+    return raw
+
+
+VERDICTS = ("agrees", "lower", "higher", "uninformative")
+
+
+def verdict(paper_lo, paper_hi, low, high, answered=True):
+    """Ours against the paper's printed value, taken as ``[paper_lo, paper_hi]`` (:func:`read_paper`):
+    ``higher`` / ``lower`` when our interval lies wholly above / below it, ``agrees`` when the two
+    overlap; ``uninformative`` when one of our angles is unanswered (``threshold``, ``budget``) or
+    our interval is wider than the paper's value; ``""`` without a paper value."""
+    if not (np.isfinite(paper_lo) and np.isfinite(paper_hi)) or not np.isfinite(low):
         return ""
-    if low > paper_value:
+    if not answered or high - low > 0.5 * (paper_lo + paper_hi):
+        return "uninformative"
+    if low > paper_hi:
         return "higher"
-    if high < paper_value:
+    if high < paper_lo:
         return "lower"
     return "agrees"
 
@@ -145,8 +180,10 @@ def verdict_table(stats, paper, thresholds, scenes):
     rows = []
     for sim in sorted(scenes):
         p = paper[(paper.sim == sim) & paper.theta_deg.isna()]
-        row = {"sim": sim, "paper_adm": float(p.paper_max_adm.iloc[0]) if len(p) else np.nan,
-               "paper_mdm": float(p.paper_max_mdm.iloc[0]) if len(p) else np.nan}
+        row = {"sim": sim}
+        for q in ("adm", "mdm"):
+            for key, col in ((f"paper_{q}", f"paper_max_{q}"), (f"paper_{q}_lo", f"paper_{q}_lo"), (f"paper_{q}_hi", f"paper_{q}_hi")):
+                row[key] = float(p[col].iloc[0]) if len(p) else np.nan
         for q in ("adm", "mdm"):
             for t in thresholds:
                 v = sim_level(stats, t, q).get(sim)
@@ -155,7 +192,8 @@ def verdict_table(stats, paper, thresholds, scenes):
                     row.update({tag: np.nan, f"{tag}_low": np.nan, f"{tag}_high": np.nan, f"{tag}_verdict": ""})
                     continue
                 row.update({tag: v["value"], f"{tag}_low": v["low"], f"{tag}_high": v["high"],
-                            f"{tag}_verdict": verdict(row[f"paper_{q}"], v["low"], v["high"]),
+                            f"{tag}_verdict": verdict(row[f"paper_{q}_lo"], row[f"paper_{q}_hi"], v["low"], v["high"],
+                                                      v["answered"]),
                             f"{tag}_theta": v["theta_deg"]})
         rows.append(row)
     return pd.DataFrame(rows)
@@ -283,7 +321,7 @@ def status_counts(angle_df):
     adm = angle_df.adm_status.value_counts().to_dict()
     cond = angle_df[angle_df.mdm_status != ""]
     mdm = cond.mdm_status.value_counts().to_dict()
-    both = angle_df.apply(lambda r: r.adm_status != "budget" and r.mdm_status != "budget", axis=1)
+    both = angle_df.apply(lambda r: r.adm_status in ANSWERED and r.mdm_status in ANSWERED + ("",), axis=1)
     return {"adm": {s: int(adm.get(s, 0)) for s in STATUSES}, "mdm": {s: int(mdm.get(s, 0)) for s in STATUSES},
             "entries": int(len(angle_df)), "answered": int(both.sum())}
 
@@ -296,13 +334,17 @@ def markdown(angle_df, verdict_df, trend_df, counts, preset, headline, threshold
          f"{cells.get('min_band_width_px', 2):g} sensor pixels at the horizon form one grazing band, treated as its own "
          "cells, so no sliver cell at the disk edge exists.", "",
          f"**{counts['answered']} of {counts['entries']} entries answered** (ADM and, for conductors, MDM resolved or bounded). "
-         f"ADM: {counts['adm']['resolved']} resolved, {counts['adm']['bounded']} bounded, {counts['adm']['budget']} budget. "
-         f"MDM (conductors): {counts['mdm']['resolved']} resolved, {counts['mdm']['bounded']} bounded, {counts['mdm']['budget']} budget. "
+         f"ADM: {counts['adm']['resolved']} resolved, {counts['adm']['bounded']} bounded, {counts['adm']['threshold']} threshold, "
+         f"{counts['adm']['budget']} budget. MDM (conductors): {counts['mdm']['resolved']} resolved, {counts['mdm']['bounded']} bounded, "
+         f"{counts['mdm']['threshold']} threshold, {counts['mdm']['budget']} budget. "
          f"resolved = interval within ±{100 * targets['rel_half_width']:g} % of the value; bounded = upper end "
-         f"< {100 * targets['decision_level']:g} %; budget = the photon cap or the last round came first.", "",
+         f"< {100 * targets['decision_level']:g} %; threshold = the photon cap or the last round came first while a cell within "
+         "its noise of the lobe threshold could change the answer; budget = the photon cap or the last round came first.", "",
          "## Verdict on the paper (Tables 3-4)", "",
-         "Ours = max over the simulation's angles, interval valid jointly over them. agrees = the paper's value is inside "
-         "our interval; lower / higher = our whole interval lies below / above it.", ""]
+         "Ours = max over the simulation's angles, interval valid jointly over them. The paper's printed value stands for "
+         "± half its last digit. agrees = that overlaps our interval; lower / higher = our whole interval lies below / above "
+         "it; uninformative = one of our angles is unanswered (threshold, budget) or our interval is wider than the paper's "
+         "value.", ""]
     head = "| sim | paper ADM | " + " | ".join(f"ADM {100 * t:g} %" for t in thresholds) + " | paper MDM | " + \
         " | ".join(f"MDM {100 * t:g} %" for t in thresholds) + " |"
     L += [head, "|" + "---|" * (3 + 2 * len(thresholds))]
@@ -323,11 +365,11 @@ def markdown(angle_df, verdict_df, trend_df, counts, preset, headline, threshold
     grids = [c[len("adm_"):-len("_status")] for c in angle_df.columns if c.startswith("adm_") and c.endswith("_status")
              and c != "adm_status" and not c.startswith("adm_status")]
     if grids:
-        tally = "; ".join(f"{g}: {int((angle_df[f'adm_{g}_status'] != 'budget').sum())}" for g in grids)
+        tally = "; ".join(f"{g}: {int(angle_df[f'adm_{g}_status'].isin(ANSWERED).sum())}" for g in grids)
         L += ["", "## Cell geometry (headline threshold)", "",
               "The same entries on other cells: `polarN` = polar cells of N° bands; `gN` = the Cartesian N x N grid of the "
               "projected disk (its edge cells are slivers; † = the maximum sits in such an edge cell). ADM answered "
-              f"(resolved or bounded) on each: polar (headline): {int((angle_df.adm_status != 'budget').sum())}; {tally}.", "",
+              f"(resolved or bounded) on each: polar (headline): {int(angle_df.adm_status.isin(ANSWERED).sum())}; {tally}.", "",
               "| sim | θ | polar | " + " | ".join(grids) + " |", "|---|---|---|" + "---|" * len(grids)]
         for _, r in angle_df.iterrows():
             other = " | ".join(f"{ivs(r[f'adm_{g}'], r[f'adm_{g}_low'], r[f'adm_{g}_high'])}{' †' if r[f'adm_{g}_argmax_edge'] else ''}"
@@ -409,7 +451,7 @@ def figure_cost(angle_df, path):
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     half = (angle_df.adm_high - angle_df.adm_low) / 2.0
-    colours = {"resolved": "tab:green", "bounded": "tab:blue", "budget": "tab:red"}
+    colours = {"resolved": "tab:green", "bounded": "tab:blue", "threshold": "tab:orange", "budget": "tab:red"}
     for status, c in colours.items():
         sel = angle_df.adm_status == status
         if sel.any():
@@ -439,7 +481,7 @@ if "snakemake" in globals():
     with open(sm.log[0], "w") as log:
         stats = [wfcommon.read_json(p) for p in sm.input.stats]
         rounds = [wfcommon.read_json(p) for p in sm.input.rounds]
-        paper = pd.read_csv(sm.input.paper)
+        paper = read_paper(sm.input.paper)
         scenes = {Path(p).stem: wfcommon.read_scene_yaml(p) for p in sm.input.scenes}
         headline = float(sm.params.headline)
         thresholds = [float(t) for t in sm.params.thresholds]

@@ -209,10 +209,41 @@ def campaign_cell_specs(cells: dict, extra_dtheta_deg, extra_grids):
     return specs
 
 
-def campaign_answer_settings(targets: dict, cells: dict):
+def git_head() -> str:
+    """``HEAD`` of the checkout the workflow runs in, marked when tracked files differ from it
+    (the commit a record names; "unknown" outside a git checkout)."""
+    import subprocess
+
+    def git(*args):
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True).stdout.strip()
+
+    try:
+        head = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (not a git checkout)"
+    return head + (" (with uncommitted changes)" if dirty else "")
+
+
+#: an entry's final statuses (workflow/scripts/summary.py's docstring), and those that answer
+FINAL_STATUSES = ("resolved", "bounded", "threshold", "budget")
+ANSWERED = ("resolved", "bounded")
+
+
+def final_status(entry: dict) -> str:
+    """An interval's final status: its answer (``resolved``, ``bounded``), else ``threshold`` when a
+    cell within its noise of the lobe threshold could change the answer, else ``budget``."""
+    return entry["status"] or ("threshold" if entry.get("threshold_matters") else "budget")
+
+
+def campaign_answer_settings(targets: dict, cells: dict, adaptive: bool = False):
     """The campaign's :class:`~simcore.analysis.answer.Targets` and headline polar
-    :class:`~simcore.analysis.answer.CellSpec` from the config's ``targets`` and ``analysis.cells``."""
+    :class:`~simcore.analysis.answer.CellSpec` from the config's ``targets`` and ``analysis.cells``.
+    ``adaptive``: the entry may stop at the end of any of the ``targets.rounds`` rounds, so each
+    look gets its share of the error rate (``Targets.looks``); otherwise one look."""
     from simcore.analysis.answer import Targets
 
-    return (Targets(**{k: targets[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")}),
-            campaign_cell_specs(cells, [], [])[0])
+    settings = {k: targets[k] for k in ("confidence", "rel_half_width", "decision_level", "margin")}
+    settings["mask_share"] = float(targets.get("mask_share", Targets.mask_share))
+    settings["looks"] = int(targets["rounds"]) if adaptive else 1
+    return Targets(**settings), campaign_cell_specs(cells, [], [])[0]
