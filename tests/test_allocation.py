@@ -26,40 +26,48 @@ def estimate(chunks, answered, needed, value=0.05, casts=1e6, triangles=0, chann
 
 def test_answered_entries_get_nothing_open_ones_what_they_need_up_to_the_cap():
     ests = {"a": estimate(2, True, 100), "b": estimate(2, False, 5 * 1000), "c": estimate(2, False, 10**9)}
-    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_cpu_s=1e9, cost_model=PER_CHUNK)
+    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, entry_round_cpu_s=1e9, cost_model=PER_CHUNK)
     assert out["a"]["next_chunks"] == 2
     assert out["b"]["next_chunks"] == 5
     assert out["c"]["next_chunks"] == 8 and not out["c"]["reachable_within_cap"]
 
 
-def test_round_budget_goes_to_the_cheapest_reachable_answers_first():
+def test_the_round_budget_caps_each_entry_on_its_own():
     ests = {"cheap": estimate(2, False, 3000), "dear": estimate(2, False, 7000), "hopeless": estimate(2, False, 10**9)}
-    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_cpu_s=4, cost_model=PER_CHUNK)  # 4 chunks this round
-    assert out["cheap"]["next_chunks"] == 3  # +1 (asked 3 in all)
-    assert out["dear"]["next_chunks"] == 5  # +3 of the 5 it asked for: what was left
-    assert out["hopeless"]["next_chunks"] == 2  # predicted beyond its cap: served last, nothing left
+    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, entry_round_cpu_s=4, cost_model=PER_CHUNK)  # 4 chunks an entry
+    assert out["cheap"]["next_chunks"] == 3  # +1: all it asked for
+    assert out["dear"]["next_chunks"] == 6  # +4 of the 5 it asked for: its own budget
+    assert out["hopeless"]["next_chunks"] == 6  # +4 towards its cap, whatever the others asked
 
 
-def test_entries_beyond_their_cap_are_served_cheapest_need_first():
-    ests = {"a_far": estimate(2, False, 10**9), "b_near": estimate(2, False, 9000), "c_cheap": estimate(2, False, 4000)}
-    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_cpu_s=9, cost_model=PER_CHUNK)  # 9 chunks this round
-    assert out["c_cheap"]["next_chunks"] == 4  # reachable: +2
-    assert out["b_near"]["next_chunks"] == 8  # beyond the cap (needs 9), but the nearest: +6 to the cap
-    assert out["a_far"]["next_chunks"] == 3  # what is left: +1, whatever its name sorts like
+def test_an_entry_is_allocated_alone_as_with_the_others():
+    """--config 'campaign={sims: {sim01: [65]}}' must replicate an entry as the whole campaign runs it."""
+    ests = {"a": estimate(1, False, 9000), "b": estimate(1, False, 10**9, casts=5e6), "c": estimate(1, False, 2500)}
+    together = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, entry_round_cpu_s=6, cost_model=PER_CAST)
+    for key, est in ests.items():
+        alone = allocate.allocate({key: est}, photons_per_chunk=1000, max_chunks=8, entry_round_cpu_s=6, cost_model=PER_CAST)
+        assert alone[key] == together[key]
+    assert [together[k]["next_chunks"] for k in "abc"] == [7, 2, 3]  # +6 (its budget), +1 (one 5-s chunk), +2
 
 
 def test_an_open_entry_always_asks_for_at_least_one_more_chunk():
-    out = allocate.allocate({"x": estimate(3, False, 10)}, photons_per_chunk=1000, max_chunks=8, round_cpu_s=1e6, cost_model=PER_CHUNK)
+    out = allocate.allocate({"x": estimate(3, False, 10)}, photons_per_chunk=1000, max_chunks=8, entry_round_cpu_s=1e6, cost_model=PER_CHUNK)
     assert out["x"]["next_chunks"] == 4
 
 
-def test_the_round_budget_is_in_cpu_seconds_cheapest_answer_first():
-    """Seven cheap chunks (1e6 casts each) come before two dear ones (5e6 casts each): 7 CPU-s against 10."""
+def test_an_entry_whose_chunk_costs_more_than_its_budget_still_gets_one():
+    out = allocate.allocate({"x": estimate(1, False, 5000, casts=5e6)}, photons_per_chunk=1000, max_chunks=8,
+                            entry_round_cpu_s=2, cost_model=PER_CAST)
+    assert out["x"]["next_chunks"] == 2
+
+
+def test_the_round_budget_is_in_cpu_seconds():
+    """Cheap chunks (1e6 casts each, 1 CPU-s) and dear ones (5e6 casts, 5 CPU-s) under a budget of 6 CPU-s an entry."""
     ests = {"a_dear": estimate(1, False, 3000, casts=5e6), "b_cheap": estimate(1, False, 8000, casts=1e6)}
-    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, round_cpu_s=12, cost_model=PER_CAST)
+    out = allocate.allocate(ests, photons_per_chunk=1000, max_chunks=8, entry_round_cpu_s=6, cost_model=PER_CAST)
     assert out["b_cheap"]["cpu_s_needed_model"] == 7.0 and out["a_dear"]["cpu_s_needed_model"] == 10.0
-    assert out["b_cheap"]["next_chunks"] == 8  # +7 chunks, 7 CPU-s
-    assert out["a_dear"]["next_chunks"] == 2  # 5 CPU-s were left: one of the two 5-s chunks it asked for
+    assert out["b_cheap"]["next_chunks"] == 7  # +6 chunks, 6 CPU-s
+    assert out["a_dear"]["next_chunks"] == 2  # +1: a second 5-s chunk would pass 6 CPU-s
 
 
 def test_the_cost_model_adds_its_terms():

@@ -127,7 +127,7 @@ def test_front_page_states_the_preset(name):
     if int(t["rounds"]) > 1:
         expected += [f"up to {count(t['max_chunks'], 'chunk', 'chunks')} ({num(ppc * int(t['max_chunks']))} photons), "
                      f"over {count(t['rounds'], 'round', 'rounds')}",
-                     f"at most {num(t['round_cpu_s'])} modelled CPU-s per adaptive round"]
+                     f"at most {num(t['entry_round_cpu_s'])} modelled CPU-s per adaptive round and entry"]
     missing = [e for e in expected if e not in text]
     assert not missing, f"preset {name}: the front page does not state {missing}:\n{text}"
 

@@ -106,6 +106,24 @@ def test_chunk_seed_is_deterministic_and_distinct():
     assert len(seeds) == 24 and all(0 <= s < 2**63 for s in seeds)
 
 
+def test_the_master_seed_changes_every_chunk_and_surface_and_none_keeps_the_default():
+    import hashlib
+
+    key = hashlib.sha256(b"sim01|65|3").digest()
+    assert wfcommon.chunk_seed("sim01", "65", 3) == wfcommon.chunk_seed("sim01", "65", 3, None) == int.from_bytes(key[:8], "big") >> 1
+    runs = [{wfcommon.chunk_seed(s, t, c, m) for s in ("sim01", "sim07") for t in ("10", "60") for c in range(4)}
+            for m in (None, 1, 2)]
+    assert all(len(r) == 16 for r in runs) and not (runs[0] & runs[1] or runs[0] & runs[2] or runs[1] & runs[2])
+    assert wfcommon.mesh_seed("sim01", None) is None
+    meshes = {wfcommon.mesh_seed(s, m) for s in ("sim01", "sim07") for m in (1, 2, 3)}
+    assert len(meshes) == 6 and all(0 <= m < 2**31 for m in meshes)
+    raw = wfcommon.read_scene_yaml(REPO / "configs" / "scenes" / "sim07.yaml")
+    settings = wfcommon.mesh_variant_settings("campaign", {"resolution": None, "factor": 1.0}, wfcommon.mesh_seed("sim07", 1))
+    assert wfcommon.derive_scene(raw, settings, None, "sim07")["mesh"]["seed"] == wfcommon.mesh_seed("sim07", 1)
+    default = wfcommon.derive_scene(raw, wfcommon.mesh_variant_settings("campaign", {"resolution": None, "factor": 1.0}), None, "sim07")
+    assert default["mesh"].get("seed") == raw.get("mesh", {}).get("seed")  # the scene's own realisation
+
+
 def test_theta_wildcards():
     assert wfcommon.theta_degrees("60") == 60.0
     assert wfcommon.theta_degrees("0.5rad") == pytest.approx(np.degrees(0.5))

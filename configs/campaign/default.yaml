@@ -3,14 +3,15 @@
 # Select another with `snakemake --config preset=smoke`; override any value with --config.
 # Budget: sims 1-16 x 4 angles, each entry answered to the targets below in rounds of chunks of
 # 1 048 576 photons (32 batches each, event choice mixed with 1/2): 1 chunk in round 1, then what
-# its interval needs, up to 40 chunks (4.2e7 photons), at most 2500 modelled CPU-s per adaptive round
-# over all entries (cheapest answer in CPU-s first), 3 rounds in all;
+# its interval needs, up to 40 chunks (4.2e7 photons), at most 150 modelled CPU-s per adaptive round
+# and entry, 3 rounds in all;
 # the scenes' own meshes, 5-degree polar cells (10-degree cells and the 32^2, 64^2 Cartesian grids
 # reported beside). Heitz: 4 chunks x 5e4 = 2e5 photons per entry (binomial SE <= sqrt(0.25/2e5)
 # = 0.0011 < 0.002) at two mesh resolutions.
 preset: default
 description: the whole campaign, every entry answered to its accuracy target or its photon cap, with every validation and study after it
 outdir: results
+seed: null              # master seed of the entries (--config seed=N); null: the default seeds
 simulate:
   photons_per_chunk: 1048576   # one simulate job: 32 independent batches of chunk_photons
   chunk_photons: 32768
@@ -62,7 +63,7 @@ targets:              # what counts as an answer (docs/statistics.md)
   initial_chunks: 1
   max_chunks: 40           # 4.2e7 photons
   rounds: 3
-  round_cpu_s: 2500        # modelled CPU-s an adaptive round adds: ~21 min of the 2 cores
+  entry_round_cpu_s: 150   # modelled CPU-s an adaptive round may add to one open entry (at least one chunk)
   cost_model:             # modelled CPU-s of a chunk (workflow/scripts/allocate.py); fitted to the 292 chunks of the
     per_chunk_s: 5.251      # default campaign on 47596f2 by scripts/chunk_cost_model.py (median error 12 %)
     per_mtriangle_s: 0.9304

@@ -5,6 +5,7 @@
 preset: paper
 description: paper-scale campaign for a SLURM cluster
 outdir: results/paper
+seed: null              # master seed of the entries (--config seed=N); null: the default seeds
 simulate:
   photons_per_chunk: 4194304   # one simulate job: 32 independent batches of 2 sub-chunks of chunk_photons
   chunk_photons: 65536
@@ -55,7 +56,7 @@ targets:              # what counts as an answer (docs/statistics.md)
   initial_chunks: 4
   max_chunks: 64
   rounds: 4
-  round_cpu_s: 300000     # about 80 CPU-hours a round
+  entry_round_cpu_s: 5000  # modelled CPU-s an adaptive round may add to one open entry (at least one chunk)
   cost_model:             # modelled CPU-s of a chunk (workflow/scripts/allocate.py); fitted to the 292 chunks of the
     per_chunk_s: 5.251      # default campaign on 47596f2 by scripts/chunk_cost_model.py (median error 12 %)
     per_mtriangle_s: 0.9304

@@ -3,6 +3,7 @@
 preset: smoke
 description: plumbing check - every rule and every entry, tiny photon counts and coarse meshes (numbers are not results)
 outdir: results/smoke
+seed: null              # master seed of the entries (--config seed=N); null: the default seeds
 simulate:
   photons_per_chunk: 16384   # one simulate job: 8 independent batches of chunk_photons
   chunk_photons: 2048
@@ -53,7 +54,7 @@ targets:              # what counts as an answer (docs/statistics.md)
   initial_chunks: 2
   max_chunks: 4
   rounds: 2
-  round_cpu_s: 360        # about 60 of its chunks
+  entry_round_cpu_s: 6     # modelled CPU-s an adaptive round may add to one open entry: one chunk
   cost_model:             # modelled CPU-s of a chunk (workflow/scripts/allocate.py); fitted to the 292 chunks of the
     per_chunk_s: 5.251      # default campaign on 47596f2 by scripts/chunk_cost_model.py (median error 12 %)
     per_mtriangle_s: 0.9304

@@ -41,7 +41,7 @@ checkpoint allocate:
         entries=lambda wc: [entry_key(s, t) for s, t in campaign_pairs()],
         photons_per_chunk=SIM["photons_per_chunk"],
         max_chunks=TARGETS["max_chunks"],
-        round_cpu_s=TARGETS["round_cpu_s"],
+        entry_round_cpu_s=TARGETS["entry_round_cpu_s"],
         cost_model=TARGETS["cost_model"],
     wildcard_constraints:
         round=r"[0-9]+",

@@ -74,6 +74,7 @@ def _config_error(field, message):
 OUT = config["outdir"].rstrip("/")
 SIM = config["simulate"]
 TARGETS = config["targets"]
+MASTER_SEED = config.get("seed")  # None: the default seeds (wfcommon.chunk_seed, wfcommon.mesh_seed)
 HEITZ = config["heitz"]
 ANALYSIS = config["analysis"]
 SENSOR_RES = int(config["sensor"]["resolution"])
@@ -152,8 +153,11 @@ def sensor_override(mesh):
     return SENSOR_RES if mesh == "campaign" else None
 
 
-def mesh_settings(mesh):
-    return wfcommon.mesh_variant_settings(mesh, config["mesh"])
+def mesh_settings(mesh, scene):
+    """The mesh overrides of variant ``mesh`` for ``scene``: under a master seed the campaign's scenes
+    trace the surface realisation it gives them (wfcommon.mesh_seed)."""
+    seed = wfcommon.mesh_seed(scene, MASTER_SEED) if mesh == "campaign" else None
+    return wfcommon.mesh_variant_settings(mesh, config["mesh"], seed)
 
 
 _DERIVED = {}
@@ -162,7 +166,7 @@ _DERIVED = {}
 def derived_scene(scene, mesh):
     key = (scene, mesh)
     if key not in _DERIVED:
-        _DERIVED[key] = wfcommon.derive_scene(_SCENES[scene], mesh_settings(mesh), sensor_override(mesh), scene)
+        _DERIVED[key] = wfcommon.derive_scene(_SCENES[scene], mesh_settings(mesh, scene), sensor_override(mesh), scene)
     return _DERIVED[key]
 
 

@@ -12,7 +12,7 @@ rule scene:
     output:
         f"{OUT}/scenes/{{mesh}}/{{scene}}.yaml",
     params:
-        mesh=lambda wc: mesh_settings(wc.mesh),
+        mesh=lambda wc: mesh_settings(wc.mesh, wc.scene),
         sensor_resolution=lambda wc: sensor_override(wc.mesh),
         # the derived scene itself is a parameter: when simcore's defaults (patch size, mesh
         # resolutions) or the preset change it, this job and everything downstream reruns
@@ -27,7 +27,8 @@ rule scene:
 
 
 rule simulate_campaign:
-    """One campaign chunk: the run of `simcore run` with a seed derived from (scene, theta, chunk); its
+    """One campaign chunk: the run of `simcore run` with a seed derived from (scene, theta, chunk) and the
+    master seed (config `seed`); its
     independent batches (simulate.batches_per_chunk) binned to the analysis cells (cells.npz, the input
     of every interval) and halved (halves.npz) as it runs (workflow/scripts/simulate_chunk.py)."""
     input:
@@ -43,7 +44,7 @@ rule simulate_campaign:
         chunk_photons=SIM["chunk_photons"],
         batches=BATCHES,
         event_mixture=lambda wc: event_mixture(wc.scene),
-        seed=lambda wc: wfcommon.chunk_seed(wc.scene, wc.theta, int(wc.chunk)),
+        seed=lambda wc: wfcommon.chunk_seed(wc.scene, wc.theta, int(wc.chunk), MASTER_SEED),
         max_interactions=SIM.get("max_interactions", 256),
         # the cells are part of the chunk's output: changing them reruns the chunks
         cells=ANALYSIS["cells"],

@@ -16,6 +16,15 @@ properties:
     type: string
     minLength: 1
     description: folder that receives every generated file of this preset
+  seed:
+    type: [integer, "null"]
+    minimum: 0
+    maximum: 4294967295
+    default: null
+    description: >-
+      master seed of the campaign's entries (--config seed=N): every chunk's photon seed and every campaign scene's
+      surface realisation (mesh.seed) derive from it (wfcommon.chunk_seed, wfcommon.mesh_seed); null keeps the
+      default seeds. The Heitz, SCATMECH, planner, fast-model and study targets keep their own seeds.
   simulate:
     type: object
     additionalProperties: false
@@ -182,7 +191,7 @@ properties:
   targets:
     type: object
     additionalProperties: false
-    required: [initial_chunks, max_chunks, rounds, round_cpu_s, cost_model]
+    required: [initial_chunks, max_chunks, rounds, entry_round_cpu_s, cost_model]
     description: what counts as an answer per entry, and the adaptive allocation (docs/statistics.md)
     properties:
       confidence:
@@ -232,11 +241,13 @@ properties:
         minimum: 1
         maximum: 20
         description: simulation rounds in all (round 1 plus rounds-1 adaptive ones)
-      round_cpu_s:
+      entry_round_cpu_s:
         type: number
         exclusiveMinimum: 0
         maximum: 1000000000
-        description: modelled CPU-seconds an adaptive round may add over all entries (granted cheapest answer first; cost_model)
+        description: >-
+          modelled CPU-seconds an adaptive round may add to one open entry (at least one chunk; cost_model); per entry,
+          so that an entry's chunks never depend on the entries run with it
       cost_model:
         type: object
         additionalProperties: false

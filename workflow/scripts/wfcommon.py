@@ -1,8 +1,9 @@
 """Helpers shared by the Snakefile and the workflow scripts (plain Python, no Snakemake).
 
 * :func:`chunk_seed` - the seed of one simulate job, derived deterministically from
-  (scene, theta, chunk) only, so a job's result never depends on the preset's other
-  settings, on the order jobs run in, or on the machine.
+  (scene, theta, chunk) and the campaign's master seed only, so a job's result never depends on
+  the preset's other settings, on the entries run with it, on the order jobs run in, or on the
+  machine.  :func:`mesh_seed` - the surface realisation (``mesh.seed``) a master seed gives a scene.
 * :func:`theta_degrees` - the theta wildcard: ``60`` (degrees) or ``0.5rad`` (radians, as
   in the Heitz tables).
 * :func:`derive_scene` - the scene file a job actually runs: the source scene with the
@@ -28,10 +29,21 @@ PAPER_TABLE = REPO / "reference_data" / "paper_table34.csv"
 CMF_TABLE = REPO / "reference_data" / "cie1931_2deg_d65_5nm.csv"
 
 
-def chunk_seed(scene: str, theta: str, chunk: int) -> int:
-    """A 63-bit seed from ``sha256("scene|theta|chunk")``."""
-    digest = hashlib.sha256(f"{scene}|{theta}|{int(chunk)}".encode()).digest()
+def chunk_seed(scene: str, theta: str, chunk: int, master_seed: int | None = None) -> int:
+    """A 63-bit seed from ``sha256("scene|theta|chunk")``, or ``sha256("scene|theta|chunk|seed=N")``
+    under the campaign's master seed ``N`` (config ``seed``; None keeps the first form)."""
+    key = f"{scene}|{theta}|{int(chunk)}" + ("" if master_seed is None else f"|seed={int(master_seed)}")
+    digest = hashlib.sha256(key.encode()).digest()
     return int.from_bytes(digest[:8], "big") >> 1
+
+
+def mesh_seed(scene: str, master_seed: int | None) -> int | None:
+    """The heightfield realisation (scene ``mesh.seed``) of ``scene`` under the master seed ``N``:
+    31 bits of ``sha256("scene|mesh|seed=N")``; None (no master seed) keeps the scene's own."""
+    if master_seed is None:
+        return None
+    digest = hashlib.sha256(f"{scene}|mesh|seed={int(master_seed)}".encode()).digest()
+    return int.from_bytes(digest[:4], "big") >> 1
 
 
 def theta_degrees(theta: str) -> float:
@@ -84,10 +96,12 @@ def base_transmits(raw: dict) -> bool:
     return bool(scene_from_dict(raw).layers[-1].material.transmissive)
 
 
-def mesh_variant_settings(variant: str, mesh_cfg: dict) -> dict:
-    """``campaign`` -> the preset's mesh section; ``f0.5`` -> factor 0.5 of the scene default."""
+def mesh_variant_settings(variant: str, mesh_cfg: dict, seed: int | None = None) -> dict:
+    """``campaign`` -> the preset's mesh section (and the realisation ``seed`` of :func:`mesh_seed`, if
+    not None); ``f0.5`` -> factor 0.5 of the scene default."""
     if variant == "campaign":
-        return {"resolution": mesh_cfg.get("resolution"), "factor": float(mesh_cfg.get("factor", 1.0))}
+        out = {"resolution": mesh_cfg.get("resolution"), "factor": float(mesh_cfg.get("factor", 1.0))}
+        return out if seed is None else {**out, "seed": int(seed)}
     if variant.startswith("f"):
         return {"resolution": None, "factor": float(variant[1:])}
     raise ValueError(f"unknown mesh variant {variant!r} (campaign or f<factor>)")
@@ -99,7 +113,8 @@ def derive_scene(raw: dict, mesh: dict, sensor_resolution: int | None, name: str
     ``mesh["resolution"]`` (an int) sets every layer's mesh resolution; otherwise
     ``mesh["factor"]`` scales the scene's own resolutions (explicit, or the defaults that
     resolve each layer's roughness, see :meth:`simcore.scene.Scene.mesh_resolutions`),
-    rounded to a multiple of 16 and at least 16.  The result is validated by simcore.
+    rounded to a multiple of 16 and at least 16; ``mesh["seed"]``, if given, replaces the scene's
+    ``mesh.seed`` (another surface realisation).  The result is validated by simcore.
     """
     from simcore.scene import scene_from_dict
 
@@ -113,6 +128,8 @@ def derive_scene(raw: dict, mesh: dict, sensor_resolution: int | None, name: str
         f = float(mesh.get("factor", 1.0))
         res = [max(16, int(round(r * f / 16.0)) * 16) for r in scene.mesh_resolutions()]
     mesh_out["resolution"] = res
+    if mesh.get("seed") is not None:
+        mesh_out["seed"] = int(mesh["seed"])
     # pin the patch size so that a resolution change never changes the surface itself
     mesh_out.setdefault("size", float(scene.patch_size()))
     out["mesh"] = mesh_out
