@@ -381,7 +381,7 @@ def _warm_up(ms, theta_deg, polarised, sensor_resolution, batch, loop_mode):
 def _raw_speed_gold(resolution, photons, theta_deg, workers, sensor_resolution, batch, loop_mode):
     """Photons/s of both tracers on sim07 (gold under a 1.5 coat)."""
     scene = load_case("sim07", resolution, sensor_resolution)
-    ms = MitsubaStack(scene, LayerStack(heightfield_specs(scene)))
+    ms = MitsubaStack(scene, LayerStack(heightfield_specs(scene), thickness=scene.thickness))
     _warm_up(ms, theta_deg, True, sensor_resolution, batch, loop_mode)
     run = trace(ms, theta_deg, photons, True, seed=1, sensor_resolution=sensor_resolution, batch=batch, loop_mode=loop_mode)
     sc = run_scene(scene, RunOptions(theta_deg=theta_deg, photons=photons, seed=1, workers=workers))
@@ -427,7 +427,7 @@ def mitsuba_comparison(resolution: int, photons: int, theta_deg: float = 65.0, w
     if reason:
         print(f"  skipped: {reason}")
         return {"skipped": reason}
-    stack = LayerStack(heightfield_specs(scene))
+    stack = LayerStack(heightfield_specs(scene), thickness=scene.thickness)
     ms = MitsubaStack(scene, stack)
     compile_s = {p: _warm_up(ms, theta_deg, p, sensor_resolution, batch, loop_mode) for p in (True, False)}
     half_n = [photons // 2, photons - photons // 2]

@@ -124,7 +124,7 @@ def bench_scene(name, theta, resolution, photons, repeat, scaling_photons):
 
     scene = load_scene(os.path.join(SCENES, f"{name}.yaml"))
     scene = replace(scene, mesh=replace(scene.mesh, resolution=(resolution,) * len(scene.layers)))
-    stack = LayerStack(heightfield_specs(scene))
+    stack = LayerStack(heightfield_specs(scene), thickness=scene.thickness)
     raw = replayed_cast_rate(scene, theta, photons, stack, repeat)
     wl = scene.wavelengths_nm
     # a 1-wavelength non-polarised run at the first listed wavelength and at the one whose

@@ -372,7 +372,7 @@ def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
         specs, stack = None, smith.SmithStack.from_scene(scene)
     else:
         specs = heightfield_specs(scene)
-        stack = LayerStack(specs)
+        stack = LayerStack(specs, thickness=scene.thickness)
     setup = trace_setup(scene, plan, options)
     workers = options.workers or os.cpu_count() or 1
     t_trace = time.perf_counter()
@@ -400,6 +400,7 @@ def simulate(scene: Scene, plan: Plan, options: RunOptions) -> RunResult:
             "waves": specs[0].waves,
             "seeds": [s.seed for s in specs],
             "z_offsets": [itf.z_offset for itf in stack.interfaces],
+            "thickness": scene.thickness,
         },
         "sensor": {"resolution": scene.sensor.resolution, "frame": "xy", "lower": plan.lower_sensor},
         "diagnostics": {"side_mismatch": sums.side_mismatch, "edge_wraps": sums.wraps, "periodic_patch": None if specs is None else stack.periodic, "max_interactions_seen": sums.max_interactions_seen,

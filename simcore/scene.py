@@ -34,6 +34,10 @@ SENSOR_RESOLUTION_RANGE = (8, 4096)
 PATCH_CORRELATION_LENGTHS = 50.0
 SAMPLES_PER_CORRELATION_LENGTH = 8.0
 DEFAULT_RESOLUTION_RANGE = (256, 2048)
+#: The clearance between consecutive interfaces, in height units (simcore.surfaces.stack): the
+#: lowest point of an interface lies this far above the highest point of the next one down.
+DEFAULT_THICKNESS = 1.0
+THICKNESS_RANGE = (0.0, 1e4)  # (open, closed]
 
 
 @dataclass(frozen=True)
@@ -81,6 +85,7 @@ class Scene:
     polarisation: str = "both"  # one of POLARISATION_MODES: "polarised", "unpolarised" or "both"
     mesh: MeshOptions = field(default_factory=MeshOptions)
     sensor: SensorOptions = field(default_factory=SensorOptions)
+    thickness: float = DEFAULT_THICKNESS  # layer separation in height units (DEFAULT_THICKNESS); no effect with one layer
 
     @property
     def isotropic(self) -> bool:
@@ -202,7 +207,7 @@ def _layer(raw, fld) -> Layer:
     return Layer(material, ax, ay)
 
 
-SCENE_KEYS = ("name", "layers", "wavelengths_nm", "polarisation", "mesh", "sensor")
+SCENE_KEYS = ("name", "layers", "wavelengths_nm", "polarisation", "mesh", "sensor", "thickness")
 
 
 def scene_from_dict(raw, default_name="scene") -> Scene:
@@ -251,6 +256,8 @@ def scene_from_dict(raw, default_name="scene") -> Scene:
     waves = _number(mesh_raw.get("waves", 1000), "mesh.waves", 1, 100000, integer=True)
     seed = _number(mesh_raw.get("seed", 7), "mesh.seed", 0, 2**32 - 1, integer=True)
 
+    thickness = _number(raw.get("thickness", DEFAULT_THICKNESS), "thickness", *THICKNESS_RANGE, lo_open=True)
+
     sensor_raw = _mapping(raw.get("sensor") or {}, "sensor", ("resolution", "lower"))
     sres = _number(sensor_raw.get("resolution", 256), "sensor.resolution", *SENSOR_RESOLUTION_RANGE, integer=True)
     lower = sensor_raw.get("lower", False)
@@ -264,6 +271,7 @@ def scene_from_dict(raw, default_name="scene") -> Scene:
         polarisation=pol,
         mesh=MeshOptions(size=size, resolution=res, waves=waves, seed=seed),
         sensor=SensorOptions(resolution=sres, lower=lower),
+        thickness=thickness,
     )
 
 

@@ -8,8 +8,8 @@ rest are ior-1.5 coats over metal (sim07 and sim10 with smooth, alpha = 0.1, lay
 where the Smith walk's R_multi is 0.011-0.025 lower.  Each experiment below tests one candidate cause (docs/smith_model.md, section 5):
 
 * ``gap``: the heightfield with the coat and the metal farther apart or closer
-  (:class:`~simcore.surfaces.stack.LayerStack`'s ``gap``, default
-  :data:`~simcore.surfaces.stack.DEFAULT_GAP` height units): a farther metal decorrelates the
+  (the scene's ``thickness``, :class:`~simcore.surfaces.stack.LayerStack`'s clearance, default
+  :data:`~simcore.scene.DEFAULT_THICKNESS` height units): a farther metal decorrelates the
   points where successive passages meet the two surfaces;
 * ``slopes``: the realised mean-square slopes of the meshes (per layer and axis, against
   Beckmann's alpha^2 / 2), the Smith walk with those realised roughnesses, and the Smith walk's
@@ -43,7 +43,8 @@ from simcore import engine, smith, tracer
 from simcore.plan import make_plan
 from simcore.scene import Layer, SensorOptions, load_scene
 from simcore.surfaces.heightfield import cached_heightfield, grid_slopes
-from simcore.surfaces.stack import DEFAULT_GAP, LayerStack
+from simcore.scene import DEFAULT_THICKNESS
+from simcore.surfaces.stack import LayerStack
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = ("gap", "slopes", "resolution", "mesh_seed", "nint")
@@ -96,7 +97,7 @@ def scene_of(name: str, resolutions=None, alphas=None, mesh_seed=None):
     return scene
 
 
-def trace(scene, model: str, theta_deg: float, photons: int, chunk: int, seed: int, gap: float = DEFAULT_GAP,
+def trace(scene, model: str, theta_deg: float, photons: int, chunk: int, seed: int, gap: float = DEFAULT_THICKNESS,
           hist: NintHistogram | None = None) -> dict:
     """Trace ``photons`` photons chunk by chunk; energy split with standard errors over the chunks."""
     opts = engine.RunOptions(theta_deg=theta_deg, photons=photons, seed=seed, workers=1, polarisation="polarised",
@@ -104,7 +105,7 @@ def trace(scene, model: str, theta_deg: float, photons: int, chunk: int, seed: i
     opts.validate()
     plan = make_plan(scene, "polarised")
     setup = engine.trace_setup(scene, plan, opts)
-    stack = smith.SmithStack.from_scene(scene) if model == "smith" else LayerStack(engine.heightfield_specs(scene), gap=gap)
+    stack = smith.SmithStack.from_scene(scene) if model == "smith" else LayerStack(engine.heightfield_specs(scene), thickness=gap)
     warm_up, trace_chunk = engine.model_functions(stack)
     warm_up(setup, stack)
     cpu0 = time.process_time()
@@ -218,7 +219,7 @@ def main():
         if "nint" in experiments:  # the default heightfield, the one farthest apart (with the gap experiment), Smith
             hists = {"heightfield": NintHistogram()} | ({f"hf gap {max(gaps):g}": NintHistogram()} if "gap" in experiments else {})
             hists["smith"] = NintHistogram()
-        base = "default (gap %g, resolution %s)" % (DEFAULT_GAP, "/".join(map(str, scene.mesh_resolutions())))
+        base = "default (gap %g, resolution %s)" % (DEFAULT_THICKNESS, "/".join(map(str, scene.mesh_resolutions())))
         res = trace(scene, "heightfield", theta, hist=hists.get("heightfield"), **runs)
         emit(name, theta, "baseline", "heightfield", base + f", mean separation {res['separation'][0]:.1f}", res)
         emit(name, theta, "baseline", "smith", "alpha " + "/".join(f"{l.alpha_x:g}" for l in scene.layers),
@@ -251,7 +252,7 @@ def main():
                      trace(scene_of(name, resolutions=res), "heightfield", theta, **runs))
         if "mesh_seed" in experiments:
             for mesh_seed in (int(m) for m in args.mesh_seeds.split(",")):
-                for gap in sorted({DEFAULT_GAP, max(gaps)}):
+                for gap in sorted({DEFAULT_THICKNESS, max(gaps)}):
                     res = trace(scene_of(name, mesh_seed=mesh_seed), "heightfield", theta, gap=gap, **runs)
                     emit(name, theta, "mesh_seed", "heightfield", f"mesh seed {mesh_seed}, gap {gap:g} "
                          f"(mean separation {res['separation'][0]:.1f})", res)

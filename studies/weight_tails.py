@@ -87,7 +87,7 @@ def trace_entry(scene_name: str, theta_deg: float, photons: int, chunk: int, see
     opts.validate()
     plan = make_plan(scene, "both")
     setup = engine.trace_setup(scene, plan, opts)
-    stack = LayerStack(engine.heightfield_specs(scene))
+    stack = LayerStack(engine.heightfield_specs(scene), thickness=scene.thickness)
     tracer.warm_up(setup, stack)
     rec = ExitRecorder(scene.sensor.resolution)
     cpu0 = time.process_time()

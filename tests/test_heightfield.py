@@ -107,3 +107,24 @@ def test_stack_face_normals_equal_trimesh():
     mesh = heightfield_mesh(beckmann_heightfield(spec), spec.size)
     ours = unit_face_normals(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int32))
     np.testing.assert_allclose(ours, mesh.face_normals, atol=1e-12)
+
+
+def test_the_scene_thickness_is_the_clearance_between_interfaces():
+    """``thickness`` (scene, height units) separates each interface's lowest point from the highest
+    point of the next one down; the default is simcore.scene.DEFAULT_THICKNESS."""
+    from simcore.engine import heightfield_specs
+    from simcore.scene import DEFAULT_THICKNESS, scene_from_dict
+    from simcore.surfaces.stack import LayerStack
+
+    raw = {"layers": [{"material": "dielectric", "ior": 1.5, "roughness": 0.4},
+                      {"material": "dielectric", "ior": 1.3, "roughness": 0.4},
+                      {"material": "conductor", "n": 0.5, "k": 2.0, "roughness": 0.4}],
+           "mesh": {"resolution": 32, "size": 40.0}}
+    assert scene_from_dict(raw).thickness == DEFAULT_THICKNESS == 1.0
+    for thickness in (0.25, 1.0, 7.5):
+        scene = scene_from_dict({**raw, "thickness": thickness})
+        stack = LayerStack(heightfield_specs(scene), thickness=scene.thickness)
+        top, mid, bottom = stack.interfaces
+        assert top.z_min - mid.z_max == pytest.approx(thickness, abs=1e-12)
+        assert mid.z_min - bottom.z_max == pytest.approx(thickness, abs=1e-12)
+        assert top.z_offset == 0.0  # the top interface stays where it was

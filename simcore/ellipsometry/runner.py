@@ -202,7 +202,7 @@ def run_scene_ellipsometer(scene, instrument: Instrument, photons: int, seed: in
     plan = make_plan(scene, opts.polarisation, opts.mueller, False)
     specs = heightfield_specs(scene)
     t0 = time.perf_counter()
-    stack = LayerStack(specs)
+    stack = LayerStack(specs, thickness=scene.thickness)
     mesh_s = time.perf_counter() - t0
     setup = replace(trace_setup(scene, plan, opts), sensor_resolution=32)
     meas, info = trace_batches(setup, instrument, photons, seed, stack=stack, specs=specs if workers > 1 else None,

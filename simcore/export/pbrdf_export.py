@@ -179,7 +179,7 @@ def fill_tables(scene: Scene, opts: PbrdfOptions, modes=("pol",), log=None):
     acc = {m: _Accumulator(len(valid), n_wl) for m in modes}
     plan = make_plan(scene, "both" if "nonpol" in modes else "polarised", mueller=True, lower_sensor=False)
     specs = heightfield_specs(scene)
-    stack = LayerStack(specs)
+    stack = LayerStack(specs, thickness=scene.thickness)
     workers = opts.workers or os.cpu_count() or 1
     resolution = scene.sensor.resolution
     sizes = [opts.photons // BATCHES + (1 if b < opts.photons % BATCHES else 0) for b in range(BATCHES)]

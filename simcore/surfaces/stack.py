@@ -2,8 +2,9 @@
 
 Interface ``i`` (top first) separates medium ``i`` (above) from medium ``i + 1`` (below);
 medium 0 is air.  Interfaces are lowered so that interface ``i + 1`` lies entirely below
-interface ``i`` with a clearance ``gap`` (heights have unit standard deviation), so no two
-interfaces ever touch.  A photon in medium ``m`` can only meet interfaces ``m - 1`` (above)
+interface ``i`` with a clearance ``thickness`` (the scene's ``thickness``, in height units:
+the lowest point of interface ``i`` lies ``thickness`` above the highest point of interface
+``i + 1``), so no two interfaces ever touch.  A photon in medium ``m`` can only meet interfaces ``m - 1`` (above)
 and ``m`` (below) first, so one cast per bounce against one Embree scene of all interfaces
 suffices (:attr:`LayerStack.medium_scenes`).
 """
@@ -20,7 +21,7 @@ from numba import njit
 
 from .heightfield import HeightfieldSpec, cached_heightfield, heightfield_triangles
 
-DEFAULT_GAP = 1.0
+from ..scene import DEFAULT_THICKNESS
 
 
 @dataclass
@@ -52,7 +53,7 @@ def unit_face_normals(vertices, faces):
 class LayerStack:
     """Meshes for every interface plus per-medium Embree scenes."""
 
-    def __init__(self, specs: list[HeightfieldSpec], gap: float = DEFAULT_GAP, cache_dir=None):
+    def __init__(self, specs: list[HeightfieldSpec], thickness: float = DEFAULT_THICKNESS, cache_dir=None):
         t0 = time.perf_counter()
         self.size = specs[0].size
         self.periodic = all(s.periodic for s in specs)
@@ -63,7 +64,7 @@ class LayerStack:
         for i, spec in enumerate(specs):
             heights = cached_heightfield(spec, cache_dir)
             if i > 0:
-                z_offset = self.interfaces[-1].z_min - gap - float(heights.max())
+                z_offset = self.interfaces[-1].z_min - thickness - float(heights.max())
             vertices, faces = heightfield_triangles(heights, spec.size, z_offset)
             self.interfaces.append(
                 Interface(
@@ -81,7 +82,7 @@ class LayerStack:
         self.mesh_s = time.perf_counter() - t0
 
     @classmethod
-    def from_meshes(cls, meshes, size: float, gap: float = DEFAULT_GAP, periodic: bool = False):
+    def from_meshes(cls, meshes, size: float, thickness: float = DEFAULT_THICKNESS, periodic: bool = False):
         """A stack of arbitrary triangle meshes (top first), e.g. the procedural sandpaper.
 
         Each mesh must cover the square ``[-size/2, size/2]^2`` and its face normals must point
@@ -97,7 +98,7 @@ class LayerStack:
         for i, mesh in enumerate(meshes):
             v = np.asarray(mesh.vertices, dtype=np.float64).copy()
             if i > 0:
-                z_offset = self.interfaces[-1].z_min - gap - float(v[:, 2].max())
+                z_offset = self.interfaces[-1].z_min - thickness - float(v[:, 2].max())
                 v[:, 2] += z_offset
             normals = np.asarray(mesh.face_normals)
             self.interfaces.append(Interface(spec=None, z_offset=z_offset, vertices=v,
