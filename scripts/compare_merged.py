@@ -72,8 +72,8 @@ WALL_CLOCK_TIMING_KEYS = frozenset({"total_s", "mesh_s", "trace_s", "setup_s", "
 
 #: columns of the summary tables (file name under ``summary/`` -> column names) that derive from
 #: measured time and are not compared:
-#: * ``summary_by_angle.csv`` ``cpu_s``: an entry's CPU-seconds, the sum of its chunks' measured
-#:   ``timing.total_s`` (workflow/scripts/difference_maps.py, ``stats["answer"]["timing"]``);
+#: * ``summary_by_angle.csv`` ``cpu_s``: an entry's CPU-seconds, the measured ``cpu_time`` of every
+#:   job of the entry from its Snakemake benchmark file (workflow/scripts/summary.py, ``entry_cpu_s``);
 #: * ``summary.md`` "CPU s": the same ``cpu_s``, in the table "Every entry".
 #: No other column of summary/ derives from a time: the rounds an entry took follow from the
 #: allocation's modelled cost (workflow/scripts/allocate.py), not from measured times.

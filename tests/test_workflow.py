@@ -357,3 +357,27 @@ def test_the_papers_values_stand_for_their_last_printed_digit(tmp_path):
     assert p.loc["c", "paper_adm_hi"] == pytest.approx(0.105)  # "0.10": the trailing zero is a printed digit
     assert p.loc["c", "paper_mdm_lo"] == pytest.approx(0.0245)
     assert np.isnan(p.loc["a", "paper_mdm_lo"])
+
+
+def test_an_entrys_cost_is_the_cpu_time_of_all_its_jobs(tmp_path):
+    """summary.entry_cpu_s sums `cpu_time` over the benchmark files of an entry's chunks, estimates,
+    merge and difference (common.smk, entry_benchmarks), per entry, and refuses any other file."""
+    import summary
+
+    header = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
+    files = {"simulate/campaign/sim01/theta65/chunk0.tsv": 7.25, "simulate/campaign/sim01/theta65/chunk1.tsv": 7.5,
+             "estimate/sim01/theta65/chunks1.tsv": 0.5, "estimate/sim01/theta65/chunks2.tsv": 0.625,
+             "merge/campaign/sim01/theta65.tsv": 0.25, "difference/sim01/theta65.tsv": 1.5,
+             "simulate/campaign/sim01/theta56.5/chunk0.tsv": 3.0, "difference/sim01/theta56.5.tsv": 1.0}
+    paths = []
+    for rel, cpu in files.items():
+        path = tmp_path / "benchmarks" / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(header + f"9.9\t0:00:09\t1\t1\t1\t1\t0\t0\t50\t{cpu}\n")
+        paths.append(path)
+    assert summary.entry_cpu_s(paths) == {"sim01/theta65": 17.625, "sim01/theta56.5": 4.0}
+    other = tmp_path / "benchmarks" / "decision_map" / "x" / "theta60.tsv"
+    other.parent.mkdir(parents=True)
+    other.write_text(header + "1\t0:00:01\t1\t1\t1\t1\t0\t0\t50\t1\n")
+    with pytest.raises(ValueError, match="not a campaign job's benchmark file"):
+        summary.entry_cpu_s(paths + [other])

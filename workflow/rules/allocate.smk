@@ -25,6 +25,8 @@ rule estimate:
         "../envs/simcore.yaml"
     log:
         f"{OUT}/logs/estimate/{{scene}}/theta{{theta}}/chunks{{n}}.log",
+    benchmark:
+        f"{OUT}/benchmarks/estimate/{{scene}}/theta{{theta}}/chunks{{n}}.tsv"
     script:
         "../scripts/estimate.py"
 

@@ -31,6 +31,8 @@ rule difference:
         "../envs/simcore.yaml"
     log:
         f"{OUT}/logs/difference/{{scene}}/theta{{theta}}.log",
+    benchmark:
+        f"{OUT}/benchmarks/difference/{{scene}}/theta{{theta}}.tsv"
     script:
         "../scripts/difference_maps.py"
 

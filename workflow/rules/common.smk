@@ -235,6 +235,21 @@ def round_estimates(round_):
     return [estimate_path(s, t, chunks_through(s, t, round_)) for s, t in campaign_pairs()]
 
 
+def entry_benchmarks(scene, theta):
+    """The Snakemake benchmark files of every job of an entry: its chunks, its estimates (one per
+    distinct chunk count over the rounds), its merge and its difference (their ``cpu_time`` is the
+    entry's cost in the summary)."""
+    bench = f"{OUT}/benchmarks"
+    counts = sorted({chunks_through(scene, theta, r) for r in range(1, ROUNDS + 1)})
+    return ([f"{bench}/simulate/campaign/{scene}/theta{theta}/chunk{c}.tsv" for c in range(final_chunks(scene, theta))]
+            + [f"{bench}/estimate/{scene}/theta{theta}/chunks{n}.tsv" for n in counts]
+            + [f"{bench}/merge/campaign/{scene}/theta{theta}.tsv", f"{bench}/difference/{scene}/theta{theta}.tsv"])
+
+
+def campaign_benchmarks(wildcards):
+    return {"benchmarks": [b for s, t in campaign_pairs() for b in entry_benchmarks(s, t)]}
+
+
 def round_files():
     return [f"{OUT}/rounds/round{r}.json" for r in range(1, ROUNDS)]
 

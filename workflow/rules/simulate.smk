@@ -111,5 +111,7 @@ rule merge:
         "../envs/simcore.yaml"
     log:
         f"{OUT}/logs/merge/{{mesh}}/{{scene}}/theta{{theta}}.log",
+    benchmark:
+        f"{OUT}/benchmarks/merge/{{mesh}}/{{scene}}/theta{{theta}}.tsv"
     script:
         "../scripts/merge_chunks.py"

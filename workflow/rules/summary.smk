@@ -6,6 +6,7 @@ rule summary:
     """Every entry's answer with its interval, the verdict on the paper, threshold curves, cost, trends."""
     localrule: True
     input:
+        unpack(campaign_benchmarks),  # benchmarks: every campaign job's benchmark file (the entries' cost)
         stats=[s for sim in CAMPAIGN for s in difference_stats(sim)],
         rounds=round_files(),
         paper="reference_data/paper_table34.csv",

@@ -9,6 +9,8 @@ Definitions (docs/statistics.md):
   below the decision level), ``threshold`` (neither when the photon cap or the last round came,
   and a cell within its noise of the lobe threshold could change the answer: both candidate
   values are reported), ``budget`` (neither, otherwise);
+* an entry's cost ``cpu_s`` = the CPU time (``cpu_time``) of every job of the entry, its chunks,
+  estimates, merge and difference, from their Snakemake benchmark files;
 * a simulation's value = the maximum over its angles, with the interval ``[max low, max high]`` of
   the per-angle intervals at confidence ``1 - 0.05 / A`` (``answer_sim_level``), which hold
   jointly at 95 %;
@@ -36,6 +38,7 @@ Trends (paper §5.4), each judged on intervals: "a > b" is ``yes`` when a's inte
 """
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -77,12 +80,29 @@ def layer_signature(raw):
     return out
 
 
+#: a campaign job's benchmark file -> (its rule, the entry key "scene/theta<t>") (common.smk, entry_benchmarks)
+BENCHMARK_PATH = re.compile(r"/benchmarks/(simulate/campaign|estimate|merge/campaign|difference)/([^/]+)/theta([^/]+?)(?:/|\.tsv$)")
+
+
+def entry_cpu_s(paths) -> dict:
+    """``{entry key: CPU-seconds}``: the ``cpu_time`` of every job of each entry (its chunks, estimates,
+    merge and difference), summed from their Snakemake benchmark files."""
+    out = {}
+    for path in paths:
+        m = BENCHMARK_PATH.search(str(path))
+        if m is None:
+            raise ValueError(f"{path}: not a campaign job's benchmark file")
+        key = f"{m.group(2)}/theta{m.group(3)}"
+        out[key] = out.get(key, 0.0) + float(pd.read_csv(path, sep="\t")["cpu_time"].iloc[0])
+    return out
+
+
 def rounds_taken(rounds, key, final_chunks):
     """The simulation rounds an entry ran in: 1 + the allocations that gave it more chunks."""
     return 1 + sum(1 for r in rounds if key in r and r[key]["next_chunks"] > r[key]["chunks"])
 
 
-def by_angle_table(stats, paper, headline, thresholds, rounds):
+def by_angle_table(stats, paper, headline, thresholds, rounds, cpu_s):
     rows = []
     for s in stats:
         a = s["answer"]
@@ -100,11 +120,11 @@ def by_angle_table(stats, paper, headline, thresholds, rounds):
         row.update(_mask_columns("adm", head["adm"]))
         row.update(_mask_columns("mdm", head["mdm"]) if a["conductor"] else _mask_columns("mdm", {}))
         row.update(cells_surely=head.get("cells_surely"), cells_possibly=head.get("cells_possibly"))
-        row.update(photons=a["photons"], cpu_s=a["timing"]["cpu_s"],
+        key = f"{s['scene']}/theta{s.get('theta_label', wfcommon.theta_label(s['theta_deg']))}"
+        row.update(photons=a["photons"], cpu_s=cpu_s[key],
                    paper_adm=float(p.paper_max_adm.iloc[0]) if len(p) else np.nan,
                    paper_mdm=float(p.paper_max_mdm.iloc[0]) if len(p) else np.nan)
         # beyond the issue's columns: where the maximum sits, cost detail, other thresholds and grids
-        key = f"{s['scene']}/theta{s.get('theta_label', wfcommon.theta_label(s['theta_deg']))}"
         row.update(scene=s["scene"], layers=" / ".join(a["layers"]), conductor=a["conductor"], chunks=a["chunks"],
                    batches=a["n_batches"], rounds=rounds_taken(rounds, key, a["chunks"]),
                    n_cells=head["n_cells"], argmax_theta_o=head["adm"]["argmax_theta_o_deg"],
@@ -485,7 +505,7 @@ if "snakemake" in globals():
         scenes = {Path(p).stem: wfcommon.read_scene_yaml(p) for p in sm.input.scenes}
         headline = float(sm.params.headline)
         thresholds = [float(t) for t in sm.params.thresholds]
-        angle_df = by_angle_table(stats, paper, headline, thresholds, rounds)
+        angle_df = by_angle_table(stats, paper, headline, thresholds, rounds, entry_cpu_s(sm.input.benchmarks))
         verdict_df = verdict_table(stats, paper, thresholds, scenes)
         trend_df = trends(verdict_df, angle_df, scenes, headline)
         counts = status_counts(angle_df)
