@@ -8,7 +8,8 @@ same on the chunks a campaign has traced (``RESULTS/runs/campaign/<sim>/theta<t>
 photons each; it traces nothing): for each count K of ``--chunks`` it merges an entry's first K
 chunks (simcore/analysis/merge.py) and takes the per-pixel maximum over the 5 % lobe of the 256^2
 image (simcore/analysis/difference.py at the sensor's own resolution), the lobe on f_pol and, beside
-it, on the projected image f_pol cos(theta_o). An entry with fewer than K chunks gets no value at K.
+it, on the projected image f_pol cos(theta_o). An entry with fewer than K chunks gets no value at K; a simulation's
+maximum is over its angles that have K chunks.
 Per simulation the maximum over its angles sits beside the paper's value and the campaign's own
 headline interval (``RESULTS/summary/summary_by_angle.csv``, the max over analysis cells of the true
 lobe), so the table shows what the procedure gives and how it moves with the photons: a per-pixel
@@ -86,7 +87,7 @@ def main(argv=None) -> None:
              f"(K × {photons_text} photons), "
              "no interval: the lobe on f_pol, and [in brackets] on the projected image f_pol cos θ_o. Beside it the "
              "paper's value and the campaign's headline (max over the analysis cells of the true 5 % lobe; the max "
-             "over the angles, with the max of the angles' 95 % interval ends). A simulation with an angle lacking K chunks gets no value at K. Values in %.", "",
+             "over the angles, with the max of the angles' 95 % interval ends). Where some angles lack K chunks, the maximum is over the others (their count is given). Values in %.", "",
              "| sim | paper ADM | " + " | ".join(f"pixel ADM, K={k}" for k in counts) + " | campaign ADM | paper MDM | "
              + " | ".join(f"pixel MDM, K={k}" for k in counts) + " | campaign MDM |",
              "|---|---|" + "---|" * len(counts) + "---|---|" + "---|" * len(counts) + "---|"]
@@ -94,19 +95,23 @@ def main(argv=None) -> None:
         p = paper[paper.sim == sim]
         c = campaign[campaign.sim == int(sim[3:])]
 
-        def sim_max(col):
-            return g[col].max() if col in g and g[col].notna().all() else None
+        def sim_max(col):  # over the angles with K chunks
+            return g[col].max() if col in g and g[col].notna().any() else None
+
+        def angles(k):  # "(a of n angles)" when some angles lack K chunks
+            have = int(g[f"adm_k{k}"].notna().sum()) if f"adm_k{k}" in g else 0
+            return "" if have == len(g) else f" ({have} of {len(g)} angles)"
 
         def cell(q):  # the max over the angles, with the max of the per-angle interval ends
             if not c[f"max_{q}"].notna().any():
                 return ""
             return f"{pct(c[f'max_{q}'].max())} [{pct(c[f'{q}_low'].max())}, {pct(c[f'{q}_high'].max())}]"
 
-        adm = [f"{pct(sim_max(f'adm_k{k}'))} [{pct(sim_max(f'adm_proj_k{k}'))}]" if sim_max(f"adm_k{k}") is not None else ""
-               for k in counts]
+        adm = [f"{pct(sim_max(f'adm_k{k}'))} [{pct(sim_max(f'adm_proj_k{k}'))}]{angles(k)}" if sim_max(f"adm_k{k}") is not None
+               else "" for k in counts]
         cond = bool(g.conductor.any())
-        mdm = [f"{pct(sim_max(f'mdm_k{k}'))} [{pct(sim_max(f'mdm_proj_k{k}'))}]" if cond and sim_max(f"mdm_k{k}") is not None else ""
-               for k in counts]
+        mdm = [f"{pct(sim_max(f'mdm_k{k}'))} [{pct(sim_max(f'mdm_proj_k{k}'))}]{angles(k)}" if cond and sim_max(f"mdm_k{k}") is not None
+               else "" for k in counts]
         paper_adm = pct(p.paper_max_adm.iloc[0]) if len(p) else ""
         paper_mdm = pct(p.paper_max_mdm.iloc[0]) if len(p) and cond else ""
         lines.append(f"| {sim} | {paper_adm} | " + " | ".join(adm) + f" | {cell('adm')} | {paper_mdm} | " + " | ".join(mdm)
